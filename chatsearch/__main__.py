@@ -1,0 +1,5 @@
+import sys
+
+from chatsearch.cli import main
+
+sys.exit(main())

@@ -1,0 +1,40 @@
+"""Typed errors. The library raises these with the fix in the message; only ``cli.py`` catches
+them, prints one line and exits 2."""
+
+from __future__ import annotations
+
+import difflib
+
+
+class ChatsearchError(Exception):
+    """Base class for every error that is the user's input, not a bug."""
+
+
+class InvalidInput(ChatsearchError, ValueError):
+    """A value given to a dataclass or function is malformed; the message says how to fix it."""
+
+
+class MapFileError(ChatsearchError):
+    """A map file is missing, unreadable, malformed, or has no buildings."""
+
+
+class UnknownMap(ChatsearchError):
+    """A map name that is neither a bundled region nor a file."""
+
+    def __init__(self, name: str, known: list[str]):
+        self.name, self.known = name, known
+        close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
+        hint = f" Did you mean {', '.join(close)}?" if close else ""
+        super().__init__(
+            f"unknown map {name!r}.{hint} Run `chatsearch maps list` for the {len(known)} bundled "
+            "regions, or pass a .geojson/.osm/.osm.pbf file."
+        )
+
+
+class UnknownLandmark(ChatsearchError):
+    """A landmark that is not on the map. Carries the closest known names."""
+
+    def __init__(self, name: str, closest: list[str]):
+        self.name, self.closest = name, closest
+        hint = f" Closest on this map: {', '.join(closest)}." if closest else ""
+        super().__init__(f"no landmark {name!r} on this map.{hint}")

@@ -1,0 +1,119 @@
+"""rich renderable of a ``Map``: buildings (numbered on their footprints), roads, entrances.
+
+Colour terminals get two map rows per character row (the upper half block ``▀`` carries the
+north row as foreground, the south row as background), so cells stay square. Without colour
+(``NO_COLOR`` or a dumb terminal) each character shows the most important thing in its two
+rows as a glyph, explained by the legend.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+from rich.console import Console, ConsoleOptions, RenderResult
+from rich.style import Style
+from rich.text import Text
+
+from chatsearch.world.raster import building_index, static_layers
+from chatsearch.world.types import Grid, Map
+
+EMPTY, ROAD, BUILDING, ENTRANCE = 0, 1, 2, 3
+GLYPHS = {EMPTY: " ", ROAD: ".", BUILDING: "#", ENTRANCE: "e"}
+BG = "#1c1c1c"
+ROAD_COLOUR = "#6c6c6c"
+ENTRANCE_COLOUR = "#ffd700"
+BUILDING_COLOURS = ("#5f87af", "#5faf87", "#af875f", "#875faf", "#af5f5f", "#5fafaf")
+
+
+class MapView:
+    """Render ``m`` fitted to the console width (at most ``max_width`` columns)."""
+
+    def __init__(self, m: Map, max_width: int | None = None, title: bool = True):
+        self.map, self.max_width, self.title = m, max_width, title
+
+    def layout(self, cols: int) -> tuple[Grid, int]:
+        """The display grid for ``cols`` character columns, and the number of character rows."""
+        m = self.map
+        cols = max(8, cols)
+        cell = m.width / cols
+        rows_cells = int(math.ceil(m.height / cell))
+        rows_cells += rows_cells % 2
+        return Grid((m.bounds[0], m.bounds[1]), cell, (rows_cells, cols)), rows_cells // 2
+
+    def classes(self, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
+        """(class per cell, building index per cell), both [H, W] with row 0 = south."""
+        idx = building_index(self.map, grid)
+        ent, road = static_layers(self.map, grid)
+        cls = np.zeros(grid.shape, dtype=np.int8)
+        cls[road > 0] = ROAD
+        cls[idx > 0] = BUILDING
+        cls[ent > 0] = ENTRANCE
+        return cls, idx
+
+    def labels(self, grid: Grid, rows: int) -> dict[tuple[int, int], str]:
+        """Building numbers placed at each footprint's representative point (character coords),
+        skipping any that would overwrite another label."""
+        out: dict[tuple[int, int], str] = {}
+        for b in self.map.buildings:
+            p = shapely.point_on_surface(b.footprint)
+            r, c = grid.world_to_cell(p.x, p.y)
+            crow = rows - 1 - r // 2
+            text = str(b.number)
+            c0 = min(max(0, c - len(text) // 2), grid.shape[1] - len(text))
+            spots = [(crow, c0 + k) for k in range(len(text))]
+            if any(s in out or (s[0], s[1] - 1) in out or (s[0], s[1] + 1) in out for s in spots):
+                continue
+            for s, ch in zip(spots, text):
+                out[s] = ch
+        return out
+
+    def __rich_console__(self, console: Console, options: ConsoleOptions) -> RenderResult:
+        cols = options.max_width if self.max_width is None else min(self.max_width, options.max_width)
+        grid, rows = self.layout(cols)
+        cls, idx = self.classes(grid)
+        labels = self.labels(grid, rows)
+        colour = not console.no_color and console.color_system is not None
+        if self.title:
+            yield Text(f"{self.map.name}: {self.map.width:.0f} m x {self.map.height:.0f} m, "
+                       f"{len(self.map.buildings)} buildings, {len(self.map.entrances)} entrances, "
+                       f"{len(self.map.roads)} roads; north is up, 1 column = {grid.cell:.1f} m",
+                       style="bold")
+        for r in range(rows):
+            north, south = grid.shape[0] - 1 - 2 * r, grid.shape[0] - 2 - 2 * r
+            line = Text()
+            for c in range(grid.shape[1]):
+                top, bot = int(cls[north, c]), int(cls[south, c])
+                label = labels.get((r, c))
+                if colour:
+                    tcol = self._colour(top, idx[north, c])
+                    bcol = self._colour(bot, idx[south, c])
+                    if label:
+                        bg = tcol if top == BUILDING else bcol
+                        line.append(label, Style(color="white", bgcolor=bg, bold=True))
+                    else:
+                        line.append("▀", Style(color=tcol, bgcolor=bcol))
+                else:
+                    line.append(label or GLYPHS[max(top, bot)])
+            yield line
+        if colour:
+            legend = Text("legend: ")
+            legend.append("  ", Style(bgcolor=BUILDING_COLOURS[0])).append(" building (number = id)  ")
+            legend.append("  ", Style(bgcolor=ROAD_COLOUR)).append(" road  ")
+            legend.append("  ", Style(bgcolor=ENTRANCE_COLOUR)).append(" entrance")
+        else:
+            legend = Text("legend: # building (number = id)   . road   e entrance")
+        yield legend
+        if self.map.attribution:
+            yield Text(self.map.attribution, style="dim")
+
+    @staticmethod
+    def _colour(kind: int, bidx: int) -> str:
+        if kind == BUILDING:
+            return BUILDING_COLOURS[(int(bidx) - 1) % len(BUILDING_COLOURS)]
+        if kind == ROAD:
+            return ROAD_COLOUR
+        if kind == ENTRANCE:
+            return ENTRANCE_COLOUR
+        return BG
