@@ -1,0 +1,1 @@
+"""Parsing typed sentences into observations (llama.cpp and rule-based parsers)."""
