@@ -56,6 +56,188 @@ def _maps_show(args) -> int:
     return 0
 
 
+class _RichProgress:
+    """A progress callback ``(stage, done, total)`` drawn as rich bars on stderr."""
+
+    def __enter__(self):
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.p = Progress(TextColumn("{task.description:<16}"), BarColumn(), MofNCompleteColumn(),
+                          TimeElapsedColumn(), console=Console(stderr=True), transient=False)
+        self.tasks: dict[str, int] = {}
+        self.p.__enter__()
+        return self
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if stage not in self.tasks:
+            self.tasks[stage] = self.p.add_task(stage, total=total)
+        self.p.update(self.tasks[stage], completed=done, total=total)
+
+    def __exit__(self, *exc):
+        self.p.__exit__(*exc)
+
+
+def _data_config(args):
+    from chatsearch.ground.data import DataConfig
+
+    if getattr(args, "small", False):  # a quick, tiny configuration (tests, smoke runs)
+        return DataConfig(stage1_maps=6, stage2_maps=6, points_per_relation=8, crowd_train_per_relation=105,
+                          crowd_test_per_relation=140)
+    return DataConfig()
+
+
+def _build_data(args):
+    from chatsearch.ground.data import build_data
+
+    with _RichProgress() as prog:
+        return build_data(_data_config(args), root=getattr(args, "data_dir", None), force=getattr(args, "force", False),
+                          progress=prog)
+
+
+def _data(args) -> int:
+    import json as _json
+
+    from chatsearch.ground.data import PointSet, load_crowd_csv
+
+    paths = _build_data(args)
+    meta = _json.loads(paths.meta.read_text())
+    s1, s2 = PointSet.load(paths.stage1), PointSet.load(paths.stage2)
+    tr, te = load_crowd_csv(paths.crowd_train), load_crowd_csv(paths.crowd_test)
+    print(f"data {meta['digest']} in {paths.root}")
+    print(f"  stage 1 (hard expert labels, procedural maps): {len(s1)} points on {len(s1.maps)} maps")
+    print(f"  stage 2 (soft labels, {int(s2.n.max())} draws each, procedural maps): {len(s2)} points on {len(s2.maps)} maps")
+    print(f"  stage 3 (SIMULATED crowd, {len(meta['train_regions'])} regions): {len(tr)} judgements")
+    print(f"  test    (SIMULATED crowd, {len(meta['test_regions'])} held-out regions): {len(te)} judgements")
+    return 0
+
+
+def _train(args) -> int:
+    import json as _json
+    import time
+    from pathlib import Path
+
+    from chatsearch.ground.data import load_crowd_csv
+    from chatsearch.ground.evaluate import fit_expert
+    from chatsearch.paths import models_dir
+
+    paths = _build_data(args)
+    out = Path(args.out) if args.out else models_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    if args.arch == "expert":
+        crowd = load_crowd_csv(args.crowd or paths.crowd_train)
+        t = time.perf_counter()
+        with _RichProgress() as prog:
+            ex, train_nll = fit_expert(crowd, restarts=args.restarts, seed=args.seed, progress=prog)
+        wall = time.perf_counter() - t
+        meta = _json.loads(paths.meta.read_text())
+        dest = out / "expert_params.json"
+        ex.save(dest, {"data_digest": meta["digest"], "crowd_file": str(args.crowd or "simulated crowd_train.csv"),
+                       "judgements": len(crowd), "seed": args.seed, "restarts": args.restarts,
+                       "command": "chatsearch train --arch expert" + (f" --crowd {args.crowd}" if args.crowd else ""),
+                       "wall_time_s": round(wall, 1), "train_nll": {k: round(v, 4) for k, v in train_nll.items()}})
+        print(f"fitted expert parameters ({len(crowd)} judgements, {wall:.0f} s) -> {dest}")
+        return 0
+    raise ChatsearchError(f"--arch {args.arch}: not available")
+
+
+def _available_grounders():
+    """name -> grounder, and name -> why it is missing, for the evaluation."""
+    from chatsearch.ground.base import get_grounder, grounder_names
+    from chatsearch.ground.chance import ChanceGrounder
+
+    found, missing = {}, {}
+    for name in ("fplgn", "expert", "clgn"):
+        if name not in grounder_names():
+            missing[name] = "not implemented yet"
+            continue
+        try:
+            g = get_grounder(name)
+        except ChatsearchError as e:
+            missing[name] = str(e)
+            continue
+        if name == "expert" and not g.fitted:
+            missing[name] = "no fitted parameters (models/expert_params.json); run `chatsearch train --arch expert`"
+            continue
+        found[name] = g
+    found["chance"] = ChanceGrounder(seed=0)
+    return found, missing
+
+
+def _evaluate(args) -> int:
+    import json as _json
+    from pathlib import Path
+
+    from chatsearch.ground.data import load_crowd_csv
+    from chatsearch.ground.evaluate import evaluate
+
+    crowd_file = args.crowd or _build_data(args).crowd_test
+    crowd = load_crowd_csv(crowd_file)
+    models, missing = _available_grounders()
+    with _RichProgress() as prog:
+        ev = evaluate(models, crowd, missing, progress=prog)
+    summary = ev.summary()
+    summary["crowd"] = str(crowd_file) if args.crowd else "simulated crowd, 14 held-out regions"
+    if args.png:
+        from chatsearch.ui.figures import nll_histograms_png
+
+        d = Path(args.png)
+        d.mkdir(parents=True, exist_ok=True)
+        summary["png"] = str(nll_histograms_png(ev.nll, d / "nll_histograms.png",
+                                                f"per-judgement NLL on {summary['crowd']} (n={ev.n})"))
+    if args.json:
+        print(_json.dumps(summary))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    t = Table(title=f"NLL per judgement, {summary['crowd']} (n = {ev.n})")
+    t.add_column("model")
+    t.add_column("mean NLL", justify="right")
+    t.add_column("SD", justify="right")
+    for k, v in summary["models"].items():
+        t.add_row(k, f"{v['mean_nll']:.3f}", f"{v['sd_nll']:.3f}")
+    for k, why in missing.items():
+        t.add_row(k, "missing", why)
+    con.print(t)
+    tt = Table(title="paired tests (per judgement)")
+    for c in ("pair", "mean diff", "t-test p", "Wilcoxon p"):
+        tt.add_column(c, justify="left" if c == "pair" else "right")
+    for k, v in summary["tests"].items():
+        tt.add_row(k.replace("_vs_", " vs "), f"{v['mean_diff']:+.4f}", f"{v['p']:.2g}", f"{v['p_wilcoxon']:.2g}")
+    con.print(tt)
+    if args.png:
+        con.print(f"histograms: {summary['png']}")
+    return 0
+
+
+def _ground(args) -> int:
+    from rich.console import Console
+
+    from chatsearch.ground.base import get_grounder, observation_likelihood
+    from chatsearch.ui.mapview import MapView
+    from chatsearch.vocab import Observation, canonical_relation
+    from chatsearch.world.regions import load_map
+    from chatsearch.world.types import Grid
+
+    m = load_map(args.map)
+    rel, neg = canonical_relation(args.relation)
+    b = m.building(args.landmark)
+    obs = Observation(args.target, rel, b.id, negated=neg != args.negated)
+    g = get_grounder(args.grounder)
+    grid = Grid.for_map(m, args.cell)
+    p = observation_likelihood(g, obs, m, grid)
+    caption = (f"p({obs}) by {g.name}: min {p.min():.3f}, max {p.max():.3f}, "
+               f"mean {p.mean():.3f} over {grid.shape[0]}x{grid.shape[1]} cells of {grid.cell:g} m")
+    Console().print(MapView(m, heat=p, heat_grid=grid, heat_max=1.0, highlight=b.id, caption=caption))
+    if args.png:
+        from chatsearch.ui.figures import likelihood_png
+
+        print(f"figure: {likelihood_png(m, grid, p, args.png, f'{m.name}: {obs} ({g.name})', highlight=b.id)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="chatsearch", description="Tell a search robot, in plain language, where to look.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
@@ -70,6 +252,42 @@ def build_parser() -> argparse.ArgumentParser:
     ms.add_argument("--width", type=int, default=None, help="at most this many columns (default: terminal width)")
     ms.set_defaults(func=_maps_show)
     maps.set_defaults(func=_maps_list, json=False)
+
+    def data_args(sp):
+        sp.add_argument("--data-dir", default=None, help="data directory (default: the cache, keyed by the config)")
+        sp.add_argument("--small", action="store_true", help="a tiny configuration for smoke runs")
+
+    d = sub.add_parser("data", help="build the curriculum data and the simulated crowd study (cached)")
+    data_args(d)
+    d.add_argument("--force", action="store_true", help="rebuild even if cached")
+    d.set_defaults(func=_data)
+
+    g = sub.add_parser("ground", help="a likelihood as a heatmap over the map")
+    g.add_argument("--landmark", required=True, help="building id (building 5) or OSM name")
+    g.add_argument("--relation", required=True, help="a relation or a synonym (near, close to, outside ...)")
+    g.add_argument("--negated", action="store_true")
+    g.add_argument("--target", default="bag")
+    g.add_argument("--map", default=None, help="bundled region or a map file (default: the default region)")
+    g.add_argument("--grounder", default="expert")
+    g.add_argument("--cell", type=float, default=1.0, help="grid cell size in metres")
+    g.add_argument("--png", default=None, help="also write the likelihood as a PNG figure")
+    g.set_defaults(func=_ground)
+
+    t = sub.add_parser("train", help="train or fit a grounder")
+    t.add_argument("--arch", choices=["expert"], default="expert")
+    t.add_argument("--out", default=None, help="where to write the weights/parameters (default: models/)")
+    t.add_argument("--crowd", default=None, help="fit on this crowd CSV instead of the simulated training crowd")
+    t.add_argument("--restarts", type=int, default=2, help="expert fit: optimiser starts per relation")
+    t.add_argument("--seed", type=int, default=0)
+    data_args(t)
+    t.set_defaults(func=_train)
+
+    e = sub.add_parser("evaluate", help="NLL of every available grounder on the held-out crowd (Table I)")
+    e.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    e.add_argument("--png", default=None, metavar="DIR", help="write NLL histograms to DIR")
+    e.add_argument("--crowd", default=None, help="evaluate on this crowd CSV (e.g. a real study)")
+    data_args(e)
+    e.set_defaults(func=_evaluate)
     return p
 
 

@@ -27,11 +27,45 @@ ENTRANCE_COLOUR = "#ffd700"
 BUILDING_COLOURS = ("#5f87af", "#5faf87", "#af875f", "#875faf", "#af5f5f", "#5fafaf")
 
 
-class MapView:
-    """Render ``m`` fitted to the console width (at most ``max_width`` columns)."""
+#: heat ramp (low -> high) for colour terminals: dark blue, purple, orange, yellow
+HEAT_ANCHORS = np.array([[12, 12, 40], [72, 24, 110], [180, 54, 90], [245, 125, 40], [252, 230, 90]], float)
+HEAT_GLYPHS = " .,:;+*%@"
 
-    def __init__(self, m: Map, max_width: int | None = None, title: bool = True):
+
+def heat_colour(v: float) -> str:
+    """Hex colour for a heat value in [0, 1]."""
+    v = float(np.clip(v, 0.0, 1.0)) * (len(HEAT_ANCHORS) - 1)
+    k = min(int(v), len(HEAT_ANCHORS) - 2)
+    c = HEAT_ANCHORS[k] + (v - k) * (HEAT_ANCHORS[k + 1] - HEAT_ANCHORS[k])
+    return "#%02x%02x%02x" % tuple(int(round(x)) for x in c)
+
+
+class MapView:
+    """Render ``m`` fitted to the console width (at most ``max_width`` columns).
+
+    With ``heat`` (an [H, W] array on ``heat_grid``, row 0 south) the map becomes a heatmap:
+    every cell shows its value (scaled by ``heat_max``, default the array's maximum), buildings
+    are drawn as outlines with their numbers, ``highlight`` (a building id) in white."""
+
+    def __init__(self, m: Map, max_width: int | None = None, title: bool = True, heat: np.ndarray | None = None,
+                 heat_grid: Grid | None = None, heat_max: float | None = None, highlight: str | None = None,
+                 caption: str | None = None):
         self.map, self.max_width, self.title = m, max_width, title
+        self.heat, self.heat_grid, self.heat_max = heat, heat_grid, heat_max
+        self.highlight, self.caption = highlight, caption
+        if heat is not None and (heat_grid is None or heat.shape != heat_grid.shape):
+            raise ValueError("heat needs the grid it lives on (same shape)")
+
+    def sampled_heat(self, grid: Grid) -> np.ndarray | None:
+        """The heat resampled (nearest cell) onto the display grid, scaled to [0, 1]."""
+        if self.heat is None:
+            return None
+        X, Y = grid.centers()
+        r, c = self.heat_grid.world_to_cell(X, Y)
+        r = np.clip(r, 0, self.heat_grid.shape[0] - 1)
+        c = np.clip(c, 0, self.heat_grid.shape[1] - 1)
+        top = self.heat_max if self.heat_max else float(np.max(self.heat)) or 1.0
+        return np.clip(self.heat[r, c] / top, 0.0, 1.0)
 
     def layout(self, cols: int) -> tuple[Grid, int]:
         """The display grid for ``cols`` character columns, and the number of character rows."""
@@ -43,13 +77,20 @@ class MapView:
         return Grid((m.bounds[0], m.bounds[1]), cell, (rows_cells, cols)), rows_cells // 2
 
     def classes(self, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
-        """(class per cell, building index per cell), both [H, W] with row 0 = south."""
+        """(class per cell, building index per cell), both [H, W] with row 0 = south.
+        With heat, only building outlines (cells with a non-building 4-neighbour) count."""
         idx = building_index(self.map, grid)
         ent, road = static_layers(self.map, grid)
         cls = np.zeros(grid.shape, dtype=np.int8)
-        cls[road > 0] = ROAD
-        cls[idx > 0] = BUILDING
-        cls[ent > 0] = ENTRANCE
+        if self.heat is None:
+            cls[road > 0] = ROAD
+            cls[idx > 0] = BUILDING
+            cls[ent > 0] = ENTRANCE
+            return cls, idx
+        b = idx > 0
+        pad = np.pad(b, 1, constant_values=False)
+        interior = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
+        cls[b & ~interior] = BUILDING
         return cls, idx
 
     def labels(self, grid: Grid, rows: int) -> dict[tuple[int, int], str]:
@@ -73,8 +114,12 @@ class MapView:
         cols = options.max_width if self.max_width is None else min(self.max_width, options.max_width)
         grid, rows = self.layout(cols)
         cls, idx = self.classes(grid)
+        heat = self.sampled_heat(grid)
         labels = self.labels(grid, rows)
         colour = not console.no_color and console.color_system is not None
+        hl = None
+        if self.highlight:
+            hl = 1 + next(i for i, b in enumerate(self.map.buildings) if b.id == self.highlight)
         if self.title:
             yield Text(f"{self.map.name}: {self.map.width:.0f} m x {self.map.height:.0f} m, "
                        f"{len(self.map.buildings)} buildings, {len(self.map.entrances)} entrances, "
@@ -87,17 +132,33 @@ class MapView:
                 top, bot = int(cls[north, c]), int(cls[south, c])
                 label = labels.get((r, c))
                 if colour:
-                    tcol = self._colour(top, idx[north, c])
-                    bcol = self._colour(bot, idx[south, c])
+                    tcol = self._colour(top, idx[north, c], None if heat is None else heat[north, c], hl)
+                    bcol = self._colour(bot, idx[south, c], None if heat is None else heat[south, c], hl)
                     if label:
                         bg = tcol if top == BUILDING else bcol
                         line.append(label, Style(color="white", bgcolor=bg, bold=True))
                     else:
                         line.append("▀", Style(color=tcol, bgcolor=bcol))
+                elif heat is not None:
+                    if label or max(top, bot) == BUILDING:
+                        line.append(label or "#")
+                    else:
+                        v = max(heat[north, c], heat[south, c])
+                        line.append(HEAT_GLYPHS[min(int(v * len(HEAT_GLYPHS)), len(HEAT_GLYPHS) - 1)])
                 else:
                     line.append(label or GLYPHS[max(top, bot)])
             yield line
-        if colour:
+        if heat is not None:
+            top = self.heat_max if self.heat_max else float(np.max(self.heat))
+            if colour:
+                legend = Text("legend: ")
+                for v in np.linspace(0, 1, 12):
+                    legend.append(" ", Style(bgcolor=heat_colour(v)))
+                legend.append(f" 0 .. {top:.3g}   ")
+                legend.append("  ", Style(bgcolor=BUILDING_COLOURS[0])).append(" building outline (number = id)")
+            else:
+                legend = Text(f"legend: '{HEAT_GLYPHS}' = 0 .. {top:.3g} (low to high)   # building outline (number = id)")
+        elif colour:
             legend = Text("legend: ")
             legend.append("  ", Style(bgcolor=BUILDING_COLOURS[0])).append(" building (number = id)  ")
             legend.append("  ", Style(bgcolor=ROAD_COLOUR)).append(" road  ")
@@ -105,11 +166,17 @@ class MapView:
         else:
             legend = Text("legend: # building (number = id)   . road   e entrance")
         yield legend
+        if self.caption:
+            yield Text(self.caption)
         if self.map.attribution:
             yield Text(self.map.attribution, style="dim")
 
     @staticmethod
-    def _colour(kind: int, bidx: int) -> str:
+    def _colour(kind: int, bidx: int, heat: float | None = None, highlight: int | None = None) -> str:
+        if kind == BUILDING and highlight is not None and int(bidx) == highlight:
+            return "#ffffff"
+        if heat is not None and kind != BUILDING:
+            return heat_colour(heat)
         if kind == BUILDING:
             return BUILDING_COLOURS[(int(bidx) - 1) % len(BUILDING_COLOURS)]
         if kind == ROAD:

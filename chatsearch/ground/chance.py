@@ -1,0 +1,29 @@
+"""The Chance baseline: for each query, a likelihood drawn uniformly from (0, 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from chatsearch.ground.base import clip, register
+from chatsearch.vocab import Observation
+from chatsearch.world.types import Grid, Map
+
+
+class ChanceGrounder:
+    """Uniform random likelihoods, one independent draw per point (seeded)."""
+
+    name = "chance"
+
+    def __init__(self, seed: int = 0):
+        self.rng = np.random.default_rng(seed)
+
+    def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
+        return clip(self.rng.random(grid.shape))
+
+    def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
+        return clip(self.rng.random(np.asarray(x).shape))
+
+
+@register("chance")
+def _make(seed: int = 0, **_):
+    return ChanceGrounder(seed)

@@ -1,0 +1,426 @@
+"""Training and evaluation data: the region split, query-point sampling, the simulated crowd
+study (stage 3 and the test set), the synthetic curriculum stages 1 and 2 on procedural maps,
+dihedral augmentation, and the on-disk cache. Everything is seeded.
+
+- **Stage 1**: hard 0/1 labels from the expert decision boundary (``p > 0.5`` under the
+  literature-default expert parameters, *not* fitted to the crowd) on procedural maps.
+- **Stage 2**: soft labels: at each point, ``n`` repeated Bernoulli draws from a noisy semantics
+  (the expert fields with per-map jittered lengths and sharpness, a per-map front convention and
+  hull use) on other procedural maps; stored as (positives, trials).
+- **Stage 3**: simulated crowd judgements on the real regions, split by region (21 train,
+  14 test), in the crowd CSV format of DESIGN.md.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field as dc_field
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+import shapely
+import shapely.affinity
+
+from chatsearch.errors import ChatsearchError, UnknownLandmark
+from chatsearch.ground.crowd import Annotator, population, small_concave
+from chatsearch.ground.geometry import LandmarkFeatures, others_union
+from chatsearch.ground.semantics import SPECS, default_params, field
+from chatsearch.paths import cache_dir
+from chatsearch.vocab import RELATIONS
+from chatsearch.world.procedural import procedural_map
+from chatsearch.world.regions import list_regions, load_region
+from chatsearch.world.types import Building, Map
+
+DATA_VERSION = 1
+CSV_COLUMNS = ("region", "landmark", "x", "y", "relation", "worker", "label")
+Progress = Callable[[str, int, int], None]
+
+
+class CrowdFileError(ChatsearchError):
+    """A crowd CSV that cannot be used; the message names the row."""
+
+
+# --- region split -------------------------------------------------------------------------
+
+def crowd_split(seed: int = 0) -> tuple[list[str], list[str]]:
+    """(21 training regions, 14 test regions): 21 Helsinki regions (13 train / 8 test) and
+    14 Kotka regions (8 / 6), drawn with ``seed`` from the bundled ones. The other bundled
+    regions take no part in the crowd study."""
+    rng = np.random.default_rng(seed)
+    names = list_regions()
+    hel = [n for n in names if n.startswith("helsinki-")]
+    kot = [n for n in names if n.startswith("kotka-")]
+    hel = [hel[i] for i in rng.permutation(len(hel))][:21]
+    kot = [kot[i] for i in rng.permutation(len(kot))][:14]
+    return sorted(hel[:13] + kot[:8]), sorted(hel[13:] + kot[8:])
+
+
+# --- sampling -----------------------------------------------------------------------------
+
+def sample_points(m: Map, b: Building, n: int, rng: np.random.Generator, near: float = 0.85,
+                  margin: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` query points: with probability ``near`` uniform in the landmark's bounding box
+    grown by ``margin`` metres, else uniform over the map; never inside another building."""
+    blocked = others_union(m, b)
+    x0, y0, x1, y1 = m.bounds
+    bx0, by0, bx1, by1 = b.footprint.bounds
+    bx0, by0, bx1, by1 = max(x0, bx0 - margin), max(y0, by0 - margin), min(x1, bx1 + margin), min(y1, by1 + margin)
+    xs, ys = [], []
+    while len(xs) < n:
+        k = 2 * (n - len(xs)) + 4
+        pick = rng.random(k) < near
+        x = np.where(pick, rng.uniform(bx0, bx1, k), rng.uniform(x0, x1, k))
+        y = np.where(pick, rng.uniform(by0, by1, k), rng.uniform(y0, y1, k))
+        ok = np.ones(k, bool) if blocked is None else ~shapely.contains_xy(blocked, x, y)
+        xs += list(x[ok]); ys += list(y[ok])
+    return np.round(np.array(xs[:n]), 2), np.round(np.array(ys[:n]), 2)
+
+
+# --- crowd data ---------------------------------------------------------------------------
+
+@dataclass
+class CrowdData:
+    """One judgement per row (DESIGN.md crowd CSV): columns as numpy arrays."""
+
+    region: np.ndarray
+    landmark: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    relation: np.ndarray
+    worker: np.ndarray
+    label: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.label)
+
+    def groups(self) -> Iterable[tuple[tuple[str, str, str], np.ndarray]]:
+        """((region, landmark, relation), row indices), in a stable order."""
+        keys = np.char.add(np.char.add(np.char.add(self.region.astype(str), "\x1f"),
+                                       np.char.add(self.landmark.astype(str), "\x1f")), self.relation.astype(str))
+        uniq, inv = np.unique(keys, return_inverse=True)
+        order = np.argsort(inv, kind="stable")
+        bounds = np.searchsorted(inv[order], np.arange(len(uniq) + 1))
+        for k, key in enumerate(uniq):
+            yield tuple(str(key).split("\x1f")), order[bounds[k]:bounds[k + 1]]
+
+    def subset(self, idx) -> "CrowdData":
+        return CrowdData(*(getattr(self, c)[idx] for c in CSV_COLUMNS))
+
+    def write_csv(self, path: Path) -> None:
+        tmp = path.with_name(path.name + ".tmp")
+        with tmp.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(CSV_COLUMNS)
+            for row in zip(self.region, self.landmark, self.x, self.y, self.relation, self.worker, self.label):
+                w.writerow([row[0], row[1], f"{row[2]:.2f}", f"{row[3]:.2f}", row[4], row[5], int(row[6])])
+        tmp.replace(path)
+
+    @staticmethod
+    def concat(parts: list["CrowdData"]) -> "CrowdData":
+        return CrowdData(*(np.concatenate([getattr(p, c) for p in parts]) for c in CSV_COLUMNS))
+
+
+def load_crowd_csv(path: str | Path, maps: Callable[[str], Map] = load_region) -> CrowdData:
+    """Read a crowd CSV (real or simulated) and check every row against its map.
+
+    ``maps`` resolves a region name to its ``Map``. Raises ``CrowdFileError`` naming the row."""
+    path = Path(path)
+    if not path.is_file():
+        raise CrowdFileError(f"{path}: no such file; give a crowd CSV with columns {','.join(CSV_COLUMNS)}")
+    cols: dict[str, list] = {c: [] for c in CSV_COLUMNS}
+    cache: dict[str, Map] = {}
+    with path.open(newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        missing = [c for c in CSV_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise CrowdFileError(f"{path}: missing column(s) {', '.join(missing)}; the header must be "
+                                 f"{','.join(CSV_COLUMNS)}")
+        for line, row in enumerate(reader, start=2):
+            where = f"{path}, row {line}"
+            region = row["region"]
+            if region not in cache:
+                try:
+                    cache[region] = maps(region)
+                except ChatsearchError as e:
+                    raise CrowdFileError(f"{where}: {e}") from None
+            m = cache[region]
+            try:
+                lm = m.building(row["landmark"]).id
+            except UnknownLandmark as e:
+                raise CrowdFileError(f"{where}: {e}") from None
+            try:
+                x, y = float(row["x"]), float(row["y"])
+            except (TypeError, ValueError):
+                raise CrowdFileError(f"{where}: x and y must be numbers (metres), got {row['x']!r}, {row['y']!r}") from None
+            b = m.bounds
+            if not (b[0] <= x <= b[2] and b[1] <= y <= b[3]) or not (math.isfinite(x) and math.isfinite(y)):
+                raise CrowdFileError(f"{where}: ({x}, {y}) lies outside region {region} "
+                                     f"(x in [{b[0]:g}, {b[2]:g}], y in [{b[1]:g}, {b[3]:g}])")
+            if row["relation"] not in RELATIONS:
+                raise CrowdFileError(f"{where}: unknown relation {row['relation']!r}; use one of: {', '.join(RELATIONS)}")
+            if row["label"] not in ("0", "1"):
+                raise CrowdFileError(f"{where}: label must be 0 or 1, got {row['label']!r}")
+            for c, v in zip(CSV_COLUMNS, (region, lm, x, y, row["relation"], row["worker"], int(row["label"]))):
+                cols[c].append(v)
+    if not cols["label"]:
+        raise CrowdFileError(f"{path}: no judgements (only a header)")
+    return CrowdData(*(np.asarray(cols[c], dtype=(np.float64 if c in "xy" else np.int8 if c == "label" else object))
+                       for c in CSV_COLUMNS))
+
+
+def simulate_crowd(regions: list[str], per_relation: int, workers_per_location: int = 3,
+                   annotators: list[Annotator] | None = None, seed: int = 0,
+                   progress: Progress | None = None, stage: str = "crowd") -> CrowdData:
+    """Simulated judgements: for each relation ``per_relation`` locations spread evenly over
+    ``regions``, each judged by ``workers_per_location`` distinct simulated annotators."""
+    rng = np.random.default_rng(seed)
+    pool = annotators or population(seed=seed)
+    parts: list[CrowdData] = []
+    counts = np.diff(np.linspace(0, per_relation, len(regions) + 1).round().astype(int))
+    for k, (region, n_loc) in enumerate(zip(regions, counts)):
+        m = load_region(region)
+        for rel in RELATIONS:
+            lm_idx = rng.integers(len(m.buildings), size=n_loc)
+            for li in np.unique(lm_idx):
+                b = m.buildings[li]
+                n = int((lm_idx == li).sum())
+                x, y = sample_points(m, b, n, rng)
+                sil = LandmarkFeatures(m, b, x, y)
+                hull = LandmarkFeatures(m, b, x, y, hull=True) if small_concave(b) else None
+                who = np.array([rng.choice(len(pool), workers_per_location, replace=False) for _ in range(n)])
+                labels = np.zeros_like(who, dtype=np.int8)
+                for w in np.unique(who):
+                    rows, slots = np.nonzero(who == w)
+                    p = pool[w].probability(rel, sil, hull)[rows]
+                    labels[rows, slots] = rng.random(len(rows)) < p
+                reps = workers_per_location
+                parts.append(CrowdData(
+                    np.full(n * reps, region, object), np.full(n * reps, b.id, object),
+                    np.repeat(x, reps), np.repeat(y, reps), np.full(n * reps, rel, object),
+                    np.array([pool[w].worker for w in who.ravel()], object), labels.ravel()))
+        if progress:
+            progress(stage, k + 1, len(regions))
+    return CrowdData.concat(parts)
+
+
+# --- synthetic stages ---------------------------------------------------------------------
+
+@dataclass
+class PointSet:
+    """Training points: ``maps[map_idx]`` names the map ("procedural:SEED" or a region),
+    ``relation`` indexes ``RELATIONS``; the label is ``pos`` yes out of ``n`` trials."""
+
+    maps: list[str]
+    map_idx: np.ndarray
+    landmark: np.ndarray  # building number (int)
+    relation: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    pos: np.ndarray
+    n: np.ndarray
+    meta: dict = dc_field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.pos)
+
+    def save(self, path: Path) -> None:
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez_compressed(tmp, maps=np.array(self.maps), map_idx=self.map_idx, landmark=self.landmark,
+                            relation=self.relation, x=self.x, y=self.y, pos=self.pos, n=self.n,
+                            meta=np.array(json.dumps(self.meta)))
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: Path) -> "PointSet":
+        try:
+            z = np.load(path, allow_pickle=False)
+            return cls([str(s) for s in z["maps"]], z["map_idx"], z["landmark"], z["relation"], z["x"], z["y"],
+                       z["pos"], z["n"], json.loads(str(z["meta"])))
+        except (OSError, KeyError, ValueError) as e:
+            raise ChatsearchError(f"{path}: corrupt training data ({e}); rebuild with `chatsearch data --force`") from None
+
+    @classmethod
+    def from_crowd(cls, crowd: CrowdData) -> "PointSet":
+        """Judgements of the same (region, landmark, relation, x, y) pooled as (pos, n)."""
+        maps = sorted(set(crowd.region))
+        midx = {m: i for i, m in enumerate(maps)}
+        rel_idx = {r: i for i, r in enumerate(RELATIONS)}
+        agg: dict[tuple, list[int]] = {}
+        for r, lm, x, y, rel, lab in zip(crowd.region, crowd.landmark, crowd.x, crowd.y, crowd.relation, crowd.label):
+            key = (midx[r], int(str(lm).split()[1]), rel_idx[rel], float(x), float(y))
+            a = agg.setdefault(key, [0, 0])
+            a[0] += int(lab); a[1] += 1
+        keys = list(agg)
+        col = lambda i, dt: np.array([k[i] for k in keys], dtype=dt)  # noqa: E731
+        return cls(maps, col(0, np.int32), col(1, np.int32), col(2, np.int8), col(3, np.float32), col(4, np.float32),
+                   np.array([agg[k][0] for k in keys], np.int16), np.array([agg[k][1] for k in keys], np.int16))
+
+
+def resolve_map(key: str) -> Map:
+    """The map a ``PointSet`` entry names."""
+    if key.startswith("procedural:"):
+        return procedural_map(int(key.split(":")[1]))
+    return load_region(key)
+
+
+def _jittered(params: dict, rng) -> dict:
+    out = {}
+    for r, p in params.items():
+        p = np.array(p, float)
+        fam = SPECS[r].family
+        scale, sharp = math.exp(rng.normal(0, 0.2)), math.exp(rng.normal(0, 0.3))
+        idx_len = {"distance": (0, 1), "far": (0, 1), "inside": (), "directional": (1, 2)}[fam]
+        idx_soft = {"distance": (2,), "far": (2,), "inside": (1,), "directional": (4,)}[fam]
+        for i in idx_len:
+            p[i] *= scale
+        for i in idx_soft:
+            p[i] *= sharp
+        out[r] = p
+    return out
+
+
+def synthetic_stage(stage: int, seeds: Iterable[int], points_per_relation: int, trials: int = 10,
+                    seed: int = 0, progress: Progress | None = None) -> PointSet:
+    """Stage 1 (hard expert labels) or stage 2 (``trials`` Bernoulli draws from a noisy
+    semantics) on the procedural maps ``seeds``."""
+    rng = np.random.default_rng([seed, stage])
+    base = default_params()
+    seeds = list(seeds)
+    cols: dict[str, list] = {k: [] for k in ("map_idx", "landmark", "relation", "x", "y", "pos", "n")}
+    for k, s in enumerate(seeds):
+        m = procedural_map(s)
+        if stage == 2:
+            params = _jittered(base, rng)
+            mode = "entrance" if rng.random() < 0.5 else "street"
+            use_hull = rng.random() < 0.5
+        else:
+            params, mode, use_hull = base, "entrance", False
+        for ri, rel in enumerate(RELATIONS):
+            lm_idx = rng.integers(len(m.buildings), size=points_per_relation)
+            for li in np.unique(lm_idx):
+                b = m.buildings[li]
+                n = int((lm_idx == li).sum())
+                x, y = sample_points(m, b, n, rng)
+                f = LandmarkFeatures(m, b, x, y, hull=use_hull and small_concave(b))
+                p = field(rel, f, params[rel], front_mode=mode)
+                if stage == 1:
+                    pos, tr = (p > 0.5).astype(np.int16), np.ones(n, np.int16)
+                else:
+                    pos, tr = rng.binomial(trials, p).astype(np.int16), np.full(n, trials, np.int16)
+                for key, v in (("map_idx", np.full(n, k)), ("landmark", np.full(n, b.number)), ("relation", np.full(n, ri)),
+                               ("x", x), ("y", y), ("pos", pos), ("n", tr)):
+                    cols[key].append(v)
+        if progress:
+            progress(f"stage {stage}", k + 1, len(seeds))
+    cat = {k: np.concatenate(v) for k, v in cols.items()}
+    return PointSet([f"procedural:{s}" for s in seeds], cat["map_idx"].astype(np.int32), cat["landmark"].astype(np.int32),
+                    cat["relation"].astype(np.int8), cat["x"].astype(np.float32), cat["y"].astype(np.float32),
+                    cat["pos"], cat["n"], {"stage": stage})
+
+
+# --- augmentation -------------------------------------------------------------------------
+
+#: where each compass relation goes under a 90° counter-clockwise rotation, and a mirror x -> -x
+ROT90 = {"north of": "west of", "west of": "south of", "south of": "east of", "east of": "north of"}
+MIRROR = {"east of": "west of", "west of": "east of"}
+
+
+def dihedral_relation(rel: str, k: int, mirror: bool) -> str:
+    """The relation a label keeps after mirroring (first) and ``k`` quarter turns."""
+    if mirror:
+        rel = MIRROR.get(rel, rel)
+    for _ in range(k % 4):
+        rel = ROT90.get(rel, rel)
+    return rel
+
+
+def dihedral_map(m: Map, k: int, mirror: bool) -> tuple[Map, Callable]:
+    """``m`` mirrored (x -> -x, first) and turned ``k`` quarter turns counter-clockwise about its
+    centre; returns the new map and the point transform ``(x, y) -> (x', y')``."""
+    from dataclasses import replace
+
+    cx, cy = (m.bounds[0] + m.bounds[2]) / 2, (m.bounds[1] + m.bounds[3]) / 2
+    k %= 4
+
+    def pts(x, y):
+        x, y = np.asarray(x, float) - cx, np.asarray(y, float) - cy
+        if mirror:
+            x = -x
+        for _ in range(k):
+            x, y = -y, x
+        return x + cx, y + cy
+
+    geom = lambda g: shapely.transform(g, lambda c: np.column_stack(pts(c[:, 0], c[:, 1])))  # noqa: E731
+    fix = lambda g: shapely.orient_polygons(g) if hasattr(shapely, "orient_polygons") else g  # noqa: E731
+    blds = tuple(replace(b, footprint=fix(geom(b.footprint)),
+                         entrances=tuple(zip(*[a.tolist() for a in pts(*np.array(b.entrances).T)])) if b.entrances else ())
+                 for b in m.buildings)
+    roads = tuple(replace(r, centerline=geom(r.centerline)) for r in m.roads)
+    w, h = m.width, m.height
+    if k % 2:
+        w, h = h, w
+    bounds = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
+    return replace(m, buildings=blds, roads=roads, bounds=bounds, _cache={}), pts
+
+
+# --- the whole curriculum, cached -----------------------------------------------------------
+
+@dataclass(frozen=True)
+class DataConfig:
+    seed: int = 0
+    stage1_maps: int = 240
+    stage2_maps: int = 240
+    points_per_relation: int = 24
+    stage2_trials: int = 10
+    crowd_train_per_relation: int = 2400
+    crowd_test_per_relation: int = 2800
+    workers_per_location: int = 3
+    annotators: int = 56
+
+    def digest(self) -> str:
+        blob = json.dumps({**self.__dict__, "version": DATA_VERSION}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+
+@dataclass(frozen=True)
+class DataPaths:
+    root: Path
+
+    @property
+    def stage1(self) -> Path: return self.root / "stage1.npz"
+    @property
+    def stage2(self) -> Path: return self.root / "stage2.npz"
+    @property
+    def crowd_train(self) -> Path: return self.root / "crowd_train.csv"
+    @property
+    def crowd_test(self) -> Path: return self.root / "crowd_test.csv"
+    @property
+    def meta(self) -> Path: return self.root / "meta.json"
+
+
+def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: bool = False,
+               progress: Progress | None = None) -> DataPaths:
+    """Build (or reuse from the cache) every stage's data; returns where it lies."""
+    out = DataPaths(Path(root) if root else cache_dir() / f"data-{cfg.digest()}")
+    if out.meta.exists() and not force:
+        return out
+    out.root.mkdir(parents=True, exist_ok=True)
+    train, test = crowd_split(cfg.seed)
+    pool = population(cfg.annotators, seed=cfg.seed)
+    s1 = synthetic_stage(1, range(0, cfg.stage1_maps), cfg.points_per_relation, seed=cfg.seed, progress=progress)
+    s1.save(out.stage1)
+    s2 = synthetic_stage(2, range(100_000, 100_000 + cfg.stage2_maps), cfg.points_per_relation,
+                         trials=cfg.stage2_trials, seed=cfg.seed, progress=progress)
+    s2.save(out.stage2)
+    simulate_crowd(train, cfg.crowd_train_per_relation, cfg.workers_per_location, pool, seed=cfg.seed + 1,
+                   progress=progress, stage="crowd train").write_csv(out.crowd_train)
+    simulate_crowd(test, cfg.crowd_test_per_relation, cfg.workers_per_location, pool, seed=cfg.seed + 2,
+                   progress=progress, stage="crowd test").write_csv(out.crowd_test)
+    out.meta.write_text(json.dumps({"config": cfg.__dict__, "digest": cfg.digest(), "version": DATA_VERSION,
+                                    "train_regions": train, "test_regions": test,
+                                    "note": "simulated crowd: not human data"}, indent=1) + "\n")
+    return out

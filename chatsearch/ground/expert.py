@@ -1,0 +1,115 @@
+"""The Expert baseline: rule-based semantic fields (``semantics.py``) for all 14 relations,
+with their parameters fitted by maximum likelihood on the training crowd labels, as the paper
+fitted its expert model. The expert reads "in front of" as the entrance side (the street side
+for buildings without entrances) and uses each building's silhouette.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+
+from chatsearch.errors import ChatsearchError
+from chatsearch.ground.base import clip, register
+from chatsearch.ground.geometry import LandmarkFeatures
+from chatsearch.ground.semantics import SPECS, default_params, field
+from chatsearch.paths import models_dir
+from chatsearch.vocab import RELATIONS, Observation
+from chatsearch.world.types import Grid, Map
+
+PARAMS_FILE = "expert_params.json"
+
+
+def grid_features(m: Map, landmark: str, grid: Grid, hull: bool = False) -> LandmarkFeatures:
+    """Features of every cell centre of ``grid`` for ``landmark``, cached on the map."""
+    b = m.building(landmark)
+    key = ("features", b.id, grid, hull)
+    if key not in m._cache:
+        m._cache[key] = LandmarkFeatures.on_grid(m, b, grid, hull=hull)
+    return m._cache[key]
+
+
+class ExpertGrounder:
+    """Rule-based likelihoods; ``params`` maps each relation to its parameter vector."""
+
+    name = "expert"
+
+    def __init__(self, params: dict[str, np.ndarray] | None = None, source: str = "literature defaults"):
+        self.params = {r: np.asarray(v, float) for r, v in (params or default_params()).items()}
+        self.source = source
+
+    @property
+    def fitted(self) -> bool:
+        return self.source != "literature defaults"
+
+    def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
+        f = grid_features(m, obs.landmark, grid)
+        return clip(field(obs.relation, f, self.params[obs.relation])).reshape(grid.shape)
+
+    def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
+        f = LandmarkFeatures(m, m.building(landmark), x, y)
+        return clip(field(relation, f, self.params[relation]))
+
+    # --- persistence ----------------------------------------------------------------------
+    def save(self, path: Path, meta: dict | None = None) -> None:
+        out = {"relations": {r: dict(zip(SPECS[r].names, map(float, self.params[r]))) for r in RELATIONS},
+               "source": self.source, **(meta or {})}
+        path.write_text(json.dumps(out, indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: Path | None = None) -> "ExpertGrounder":
+        path = Path(path) if path else models_dir() / PARAMS_FILE
+        try:
+            data = json.loads(path.read_text())
+            params = {r: np.array([data["relations"][r][n] for n in SPECS[r].names]) for r in RELATIONS}
+        except FileNotFoundError:
+            raise ChatsearchError(f"{path}: no fitted expert parameters; make them with "
+                                  "`chatsearch train --arch expert`") from None
+        except (json.JSONDecodeError, KeyError, TypeError) as e:
+            raise ChatsearchError(f"{path}: corrupt expert parameters ({e!r}); regenerate with "
+                                  "`chatsearch train --arch expert`") from None
+        return cls(params, source=str(data.get("source", path.name)))
+
+
+@register("expert")
+def _make(params_file: str | None = None, **_):
+    path = Path(params_file) if params_file else models_dir() / PARAMS_FILE
+    if path.exists() or params_file:
+        return ExpertGrounder.load(path)
+    return ExpertGrounder()
+
+
+def _nll(p: np.ndarray, pos: np.ndarray, n: np.ndarray) -> float:
+    p = np.clip(p, 1e-6, 1 - 1e-6)
+    return float(-(pos * np.log(p) + (n - pos) * np.log1p(-p)).sum())
+
+
+def fit_relation(rel: str, groups: list[tuple[LandmarkFeatures, np.ndarray, np.ndarray]],
+                 init: np.ndarray | None = None, restarts: int = 3, seed: int = 0) -> tuple[np.ndarray, float]:
+    """Maximum-likelihood parameters of one relation.
+
+    groups: (features of the points, positive counts, trial counts) per landmark.
+    Returns (params, mean NLL per judgement). L-BFGS-B within the spec's bounds, from the
+    default (or ``init``) and ``restarts - 1`` random starts; the best optimum wins."""
+    spec = SPECS[rel]
+    lo, hi = np.array(spec.lower), np.array(spec.upper)
+    total = sum(float(n.sum()) for _, _, n in groups)
+
+    def objective(theta):
+        return sum(_nll(field(rel, f, theta), pos, n) for f, pos, n in groups) / total
+
+    rng = np.random.default_rng(seed)
+    starts = [np.array(spec.default if init is None else init, float)]
+    for _ in range(restarts - 1):
+        starts.append(lo + (hi - lo) * rng.uniform(0.05, 0.5, size=len(lo)))
+    best = None
+    for x0 in starts:
+        res = minimize(objective, np.clip(x0, lo, hi), method="L-BFGS-B", bounds=list(zip(lo, hi)),
+                       options={"maxiter": 300})
+        if best is None or (math.isfinite(res.fun) and res.fun < best.fun):
+            best = res
+    return np.asarray(best.x), float(best.fun)

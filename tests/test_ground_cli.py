@@ -1,0 +1,83 @@
+"""`chatsearch data | train --arch expert | evaluate | ground` end to end on a tiny configuration."""
+
+import json
+
+import pytest
+
+from chatsearch.cli import main
+
+
+@pytest.fixture(scope="module")
+def small_data(tmp_path_factory):
+    d = tmp_path_factory.mktemp("data")
+    assert main(["data", "--small", "--data-dir", str(d)]) == 0
+    return d
+
+
+def test_data_summary(small_data, capsys):
+    assert main(["data", "--small", "--data-dir", str(small_data)]) == 0
+    out = capsys.readouterr().out
+    assert "SIMULATED crowd" in out and "stage 1" in out and "stage 2" in out
+
+
+@pytest.fixture(scope="module")
+def small_models(small_data, tmp_path_factory):
+    """An expert fitted on the tiny simulated crowd, in a models directory of its own."""
+    d = tmp_path_factory.mktemp("models")
+    assert main(["train", "--arch", "expert", "--small", "--data-dir", str(small_data), "--out", str(d),
+                 "--restarts", "1"]) == 0
+    return d
+
+
+def test_train_expert_writes_parameters(small_models):
+    saved = json.loads((small_models / "expert_params.json").read_text())
+    assert set(saved["relations"]) >= {"near", "in front of", "west of"} and saved["judgements"] > 0
+    assert saved["command"].startswith("chatsearch train --arch expert") and "data_digest" in saved
+
+
+def test_evaluate_json_and_png(small_data, small_models, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CHATSEARCH_MODELS", str(small_models))
+    assert main(["evaluate", "--json", "--small", "--data-dir", str(small_data), "--png", str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"n", "models", "tests"} <= set(out) and out["n"] > 0
+    assert "expert" in out["models"] and "chance" in out["models"]
+    assert out["models"]["expert"]["mean_nll"] < out["models"]["chance"]["mean_nll"]
+    assert out["tests"]["expert_vs_chance"]["p"] < 0.05
+    assert "fplgn" in out["missing"] and "fplgn" not in out["models"]  # missing, not faked
+    assert (tmp_path / "nll_histograms.png").stat().st_size > 5000
+
+
+def test_evaluate_table(small_data, small_models, capsys, monkeypatch):
+    monkeypatch.setenv("CHATSEARCH_MODELS", str(small_models))
+    assert main(["evaluate", "--small", "--data-dir", str(small_data)]) == 0
+    out = capsys.readouterr().out
+    assert "mean NLL" in out and "missing" in out and "expert vs chance" in out
+
+
+def test_ground_heatmap_and_png(tmp_path, capsys):
+    png = tmp_path / "near.png"
+    assert main(["ground", "--landmark", "building 3", "--relation", "close to", "--cell", "4", "--png", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "p(bag is near building 3) by expert" in out and "legend" in out
+    assert png.stat().st_size > 10000
+    assert main(["ground", "--landmark", "building 3", "--relation", "outside", "--cell", "4"]) == 0
+    assert "bag is not inside building 3" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args, msg", [
+    (["ground", "--landmark", "building 3", "--relation", "underneath"], "unknown relation 'underneath'"),
+    (["ground", "--landmark", "building 99", "--relation", "near"], "no landmark 'building 99'"),
+    (["ground", "--landmark", "building 3", "--relation", "near", "--grounder", "magic"], "unknown grounder"),
+    (["evaluate", "--crowd", "missing.csv"], "no such file"),
+])
+def test_ground_bad_input(capsys, args, msg):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert msg in err and len(err.strip().splitlines()) == 1
+
+
+def test_malformed_crowd_csv_names_row(tmp_path, capsys):
+    p = tmp_path / "c.csv"
+    p.write_text("region,landmark,x,y,relation,worker,label\nhelsinki-paasivuorenkatu,building 1,1,1,near,w,7\n")
+    assert main(["evaluate", "--crowd", str(p)]) == 2
+    assert "row 2: label must be 0 or 1" in capsys.readouterr().err
