@@ -121,6 +121,11 @@ def _train(args) -> int:
     from chatsearch.ground.evaluate import fit_expert
     from chatsearch.paths import models_dir
 
+    init = None
+    if args.arch != "expert" and args.init:  # check the file before any long work
+        from chatsearch.ground.fplgn import load_weights
+
+        init = load_weights(args.init, args.arch)[0].state_dict()
     paths = _build_data(args)
     out = Path(args.out) if args.out else models_dir()
     out.mkdir(parents=True, exist_ok=True)
@@ -138,7 +143,67 @@ def _train(args) -> int:
                        "wall_time_s": round(wall, 1), "train_nll": {k: round(v, 4) for k, v in train_nll.items()}})
         print(f"fitted expert parameters ({len(crowd)} judgements, {wall:.0f} s) -> {dest}")
         return 0
-    raise ChatsearchError(f"--arch {args.arch}: not available")
+    return _train_lgn(args, paths, out, init)
+
+
+def _train_lgn(args, paths, out, init) -> int:
+    import json as _json
+    import sys as _sys
+    from pathlib import Path
+
+    import torch
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from chatsearch.ground.fplgn import save_weights
+    from chatsearch.ground.train import StageConfig, TrainConfig, train
+
+    if args.device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    elif args.device == "cuda" and not torch.cuda.is_available():
+        raise ChatsearchError("--device cuda: no CUDA device here; use --device cpu (or auto)")
+    else:
+        device = args.device
+    stages = (1, 2, 3) if args.stage == "all" else (int(args.stage),)
+    tcfg = TrainConfig(arch=args.arch, stages=stages, seed=args.seed, device=device)
+    if args.epochs or args.lr:
+        tcfg.stage = {k: StageConfig(args.epochs or v.epochs, args.lr or v.lr, v.patience, v.step, v.gamma)
+                      for k, v in tcfg.stage.items()}
+    if getattr(args, "small", False):
+        tcfg.max_images = 16
+    name = args.name or args.arch
+    meta = _json.loads(paths.meta.read_text())
+    common = {"arch": args.arch, "name": name, "stages": list(stages), "seed": args.seed,
+              "data_digest": meta["digest"], "train_config": tcfg.to_dict(), "device": device,
+              "command": "chatsearch " + " ".join(_sys.argv[1:])}
+    con = Console(stderr=True)
+    net = history = wall = None
+    with Progress(TextColumn("{task.description:<24}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.fields[info]}"), console=con) as prog:
+        task = None
+        for ev in train(paths, tcfg, init_state=init):
+            if ev["event"] == "stage":
+                con.print(f"stage {ev['stage']}: {ev['train_images']} training images, {ev['val_images']} validation")
+            elif ev["event"] == "batch":
+                desc = f"stage {ev['stage']} epoch {ev['epoch']}"
+                if task is None:
+                    task = prog.add_task(desc, total=ev["total"], info="")
+                prog.update(task, description=desc, completed=ev["done"], total=ev["total"])
+            elif ev["event"] == "epoch":
+                prog.update(task, info=f"train {ev['train_nll']:.4f} val {ev['val_nll']:.4f} best {ev['best']:.4f}")
+                con.print(f"  stage {ev['stage']} epoch {ev['epoch']:3d}  train NLL {ev['train_nll']:.4f}  "
+                          f"val NLL {ev['val_nll']:.4f}  lr {ev['lr']:.2g}  {ev['wall_s']:.0f} s")
+            elif ev["event"] == "checkpoint":  # the stage's best so far, resumable with --init
+                ckpt = Path(args.runs) / f"{name}.stage{ev['stage']}.best.safetensors"
+                save_weights(ev["model"], ckpt, {**common, "stage": ev["stage"], "epoch": ev["epoch"],
+                                                  "val_nll": ev["val_nll"], "history": ev["history"]})
+            elif ev["event"] == "done":
+                net, history, wall = ev["model"], ev["history"], ev["wall_s"]
+    dest = out / f"{name}.safetensors"
+    save_weights(net.cpu(), dest, {**common, "history": history, "wall_time_s": round(wall, 1)},
+                 half=(args.arch == "clgn"))
+    print(f"{name}: trained stages {', '.join(map(str, stages))} in {wall / 60:.1f} min -> {dest}")
+    return 0
 
 
 def _available_grounders():
@@ -147,7 +212,7 @@ def _available_grounders():
     from chatsearch.ground.chance import ChanceGrounder
 
     found, missing = {}, {}
-    for name in ("fplgn", "expert", "clgn"):
+    for name in ("fplgn", "expert", "clgn", "fplgn_stage3only"):
         if name not in grounder_names():
             missing[name] = "not implemented yet"
             continue
@@ -176,8 +241,17 @@ def _evaluate(args) -> int:
     models, missing = _available_grounders()
     with _RichProgress() as prog:
         ev = evaluate(models, crowd, missing, progress=prog)
+        ref = None
+        if not args.crowd:  # the simulator's own semantics: the floor for any model on this data
+            from chatsearch.ground.crowd import CrowdOracle, population
+            from chatsearch.ground.data import DataConfig
+
+            cfg = _data_config(args)
+            ref = evaluate({"crowd-oracle": CrowdOracle(population(cfg.annotators, seed=cfg.seed))}, crowd)
     summary = ev.summary()
     summary["crowd"] = str(crowd_file) if args.crowd else "simulated crowd, 14 held-out regions"
+    if ref is not None:
+        summary["reference"] = ref.summary()["models"]
     if args.png:
         from chatsearch.ui.figures import nll_histograms_png
 
@@ -200,6 +274,9 @@ def _evaluate(args) -> int:
         t.add_row(k, f"{v['mean_nll']:.3f}", f"{v['sd_nll']:.3f}")
     for k, why in missing.items():
         t.add_row(k, "missing", why)
+    for k, v in summary.get("reference", {}).items():
+        t.add_row(f"[dim]{k} (simulator's own semantics: the floor, not a model)[/dim]",
+                  f"[dim]{v['mean_nll']:.3f}[/dim]", f"[dim]{v['sd_nll']:.3f}[/dim]")
     con.print(t)
     tt = Table(title="paired tests (per judgement)")
     for c in ("pair", "mean diff", "t-test p", "Wilcoxon p"):
@@ -274,7 +351,16 @@ def build_parser() -> argparse.ArgumentParser:
     g.set_defaults(func=_ground)
 
     t = sub.add_parser("train", help="train or fit a grounder")
-    t.add_argument("--arch", choices=["expert"], default="expert")
+    t.add_argument("--arch", choices=["fplgn", "clgn", "expert"], default="fplgn")
+    t.add_argument("--stage", choices=["1", "2", "3", "all"], default="all",
+                   help="curriculum stage(s) to train (FP-LGN/C-LGN); a single stage starts from --init or scratch")
+    t.add_argument("--init", default=None, help="start from these weights (a .safetensors file)")
+    t.add_argument("--name", default=None, help="output file name (default: the arch), e.g. fplgn_stage3only")
+    t.add_argument("--epochs", type=int, default=None, help="cap every stage at this many epochs")
+    t.add_argument("--lr", type=float, default=None, help="initial learning rate for every stage trained "
+                   "(default: 1e-3 for stages 1-2, 5e-5 for stage 3)")
+    t.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto")
+    t.add_argument("--runs", default="runs", help="directory for per-stage best checkpoints (default: runs/)")
     t.add_argument("--out", default=None, help="where to write the weights/parameters (default: models/)")
     t.add_argument("--crowd", default=None, help="fit on this crowd CSV instead of the simulated training crowd")
     t.add_argument("--restarts", type=int, default=2, help="expert fit: optimiser starts per relation")

@@ -26,7 +26,19 @@ def small_models(small_data, tmp_path_factory):
     d = tmp_path_factory.mktemp("models")
     assert main(["train", "--arch", "expert", "--small", "--data-dir", str(small_data), "--out", str(d),
                  "--restarts", "1"]) == 0
+    assert main(["train", "--arch", "fplgn", "--small", "--data-dir", str(small_data), "--out", str(d),
+                 "--epochs", "1", "--device", "cpu", "--runs", str(d / "runs")]) == 0
+    assert (d / "runs" / "fplgn.stage3.best.safetensors").exists()
     return d
+
+
+def test_train_fplgn_writes_weights_with_metadata(small_models):
+    from chatsearch.ground.fplgn import load_weights
+
+    net, meta = load_weights(small_models / "fplgn.safetensors", "fplgn")
+    assert meta["arch"] == "fplgn" and meta["stages"] == [1, 2, 3] and meta["seed"] == 0
+    assert meta["data_digest"] and [h["stage"] for h in meta["history"]] == [1, 2, 3]
+    assert meta["command"].startswith("chatsearch ") and meta["train_config"]["stage"]["3"]["lr"] == 5e-5
 
 
 def test_train_expert_writes_parameters(small_models):
@@ -43,7 +55,8 @@ def test_evaluate_json_and_png(small_data, small_models, tmp_path, capsys, monke
     assert "expert" in out["models"] and "chance" in out["models"]
     assert out["models"]["expert"]["mean_nll"] < out["models"]["chance"]["mean_nll"]
     assert out["tests"]["expert_vs_chance"]["p"] < 0.05
-    assert "fplgn" in out["missing"] and "fplgn" not in out["models"]  # missing, not faked
+    assert "fplgn" in out["models"] and "fplgn_vs_expert" in out["tests"]
+    assert "clgn" in out["missing"] and "clgn" not in out["models"]  # missing, not faked
     assert (tmp_path / "nll_histograms.png").stat().st_size > 5000
 
 
@@ -69,6 +82,7 @@ def test_ground_heatmap_and_png(tmp_path, capsys):
     (["ground", "--landmark", "building 99", "--relation", "near"], "no landmark 'building 99'"),
     (["ground", "--landmark", "building 3", "--relation", "near", "--grounder", "magic"], "unknown grounder"),
     (["evaluate", "--crowd", "missing.csv"], "no such file"),
+    (["train", "--arch", "fplgn", "--init", "missing.safetensors", "--small"], "no weights file"),
 ])
 def test_ground_bad_input(capsys, args, msg):
     assert main(args) == 2

@@ -79,3 +79,4 @@ def get_grounder(name: str, **kwargs) -> Grounder:
 def _load_builtin() -> None:
     import chatsearch.ground.chance  # noqa: F401
     import chatsearch.ground.expert  # noqa: F401
+    import chatsearch.ground.fplgn  # noqa: F401

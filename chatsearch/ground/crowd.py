@@ -126,3 +126,22 @@ def population(n: int = 56, seed: int = 0) -> list[Annotator]:
             params=params,
         ))
     return out
+
+
+class CrowdOracle:
+    """The simulated population's own mean probability (over its annotators) at each point.
+
+    Not a model anyone could build from data: it is the floor on the NLL any grounder can reach
+    on the simulated crowd, reported beside the models as a reference."""
+
+    name = "crowd-oracle"
+
+    def __init__(self, annotators: list[Annotator] | None = None):
+        self.pool = annotators or population()
+
+    def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
+        b = m.building(landmark)
+        sil = LandmarkFeatures(m, b, x, y)
+        hull = LandmarkFeatures(m, b, x, y, hull=True) if small_concave(b) else None
+        p = np.mean([a.probability(relation, sil, hull) for a in self.pool], axis=0)
+        return np.clip(p, 1e-4, 1 - 1e-4)

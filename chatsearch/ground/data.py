@@ -35,7 +35,7 @@ from chatsearch.world.procedural import procedural_map
 from chatsearch.world.regions import list_regions, load_region
 from chatsearch.world.types import Building, Map
 
-DATA_VERSION = 1
+DATA_VERSION = 2
 CSV_COLUMNS = ("region", "landmark", "x", "y", "relation", "worker", "label")
 Progress = Callable[[str, int, int], None]
 
@@ -284,9 +284,10 @@ def _jittered(params: dict, rng) -> dict:
 
 
 def synthetic_stage(stage: int, seeds: Iterable[int], points_per_relation: int, trials: int = 10,
-                    seed: int = 0, progress: Progress | None = None) -> PointSet:
+                    seed: int = 0, progress: Progress | None = None, landmarks_per_map: int = 4) -> PointSet:
     """Stage 1 (hard expert labels) or stage 2 (``trials`` Bernoulli draws from a noisy
-    semantics) on the procedural maps ``seeds``."""
+    semantics) on the procedural maps ``seeds``: per map, ``landmarks_per_map`` landmarks and,
+    for each relation, ``points_per_relation`` points spread over them."""
     rng = np.random.default_rng([seed, stage])
     base = default_params()
     seeds = list(seeds)
@@ -299,8 +300,9 @@ def synthetic_stage(stage: int, seeds: Iterable[int], points_per_relation: int, 
             use_hull = rng.random() < 0.5
         else:
             params, mode, use_hull = base, "entrance", False
+        chosen = rng.choice(len(m.buildings), size=min(landmarks_per_map, len(m.buildings)), replace=False)
         for ri, rel in enumerate(RELATIONS):
-            lm_idx = rng.integers(len(m.buildings), size=points_per_relation)
+            lm_idx = chosen[rng.integers(len(chosen), size=points_per_relation)]
             for li in np.unique(lm_idx):
                 b = m.buildings[li]
                 n = int((lm_idx == li).sum())
@@ -375,6 +377,7 @@ class DataConfig:
     stage1_maps: int = 240
     stage2_maps: int = 240
     points_per_relation: int = 24
+    landmarks_per_map: int = 4
     stage2_trials: int = 10
     crowd_train_per_relation: int = 2400
     crowd_test_per_relation: int = 2800
@@ -411,10 +414,12 @@ def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: 
     out.root.mkdir(parents=True, exist_ok=True)
     train, test = crowd_split(cfg.seed)
     pool = population(cfg.annotators, seed=cfg.seed)
-    s1 = synthetic_stage(1, range(0, cfg.stage1_maps), cfg.points_per_relation, seed=cfg.seed, progress=progress)
+    s1 = synthetic_stage(1, range(0, cfg.stage1_maps), cfg.points_per_relation, seed=cfg.seed, progress=progress,
+                         landmarks_per_map=cfg.landmarks_per_map)
     s1.save(out.stage1)
     s2 = synthetic_stage(2, range(100_000, 100_000 + cfg.stage2_maps), cfg.points_per_relation,
-                         trials=cfg.stage2_trials, seed=cfg.seed, progress=progress)
+                         trials=cfg.stage2_trials, seed=cfg.seed, progress=progress,
+                         landmarks_per_map=cfg.landmarks_per_map)
     s2.save(out.stage2)
     simulate_crowd(train, cfg.crowd_train_per_relation, cfg.workers_per_location, pool, seed=cfg.seed + 1,
                    progress=progress, stage="crowd train").write_csv(out.crowd_train)

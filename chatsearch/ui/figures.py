@@ -90,10 +90,37 @@ def nll_histograms_png(nll: dict[str, np.ndarray], path: str | Path, note: str =
         v = nll[name]
         ax.hist(np.clip(v, 0, 2), bins=bins, color="#4c72b0")
         ax.set_title(f"{name}: mean {v.mean():.3f}, sd {v.std(ddof=1):.3f}", fontsize=8)
-        ax.set_xlabel("NLL")
+        ax.set_xlabel("NLL (values above 2 in the last bin)")
     axes[0][0].set_ylabel("judgements")
     if note:
         fig.suptitle(note, fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def grid_panel_png(m: Map, grid: Grid, rows: list[tuple[str, list[tuple[str, np.ndarray]]]], path: str | Path,
+                   title: str, highlight: str | None = None, zoom: tuple[float, float, float, float] | None = None) -> Path:
+    """A table of likelihood maps: one row per model, one column per relation."""
+    plt = _plt()
+    nr, nc = len(rows), max(len(r[1]) for r in rows)
+    fig, axes = plt.subplots(nr, nc, figsize=(2.6 * nc, 2.7 * nr), dpi=120, squeeze=False)
+    x0, y0, x1, y1 = grid.bounds
+    for i, (row_name, cols) in enumerate(rows):
+        for j, (col_name, h) in enumerate(cols):
+            ax = axes[i][j]
+            ax.imshow(h, origin="lower", extent=(x0, x1, y0, y1), cmap="inferno", vmin=0.0, vmax=1.0)
+            draw_map(ax, m, highlight, labels=False)
+            if zoom:
+                ax.set_xlim(zoom[0], zoom[2]); ax.set_ylim(zoom[1], zoom[3])
+            ax.set_xticks([]); ax.set_yticks([])
+            if i == 0:
+                ax.set_title(col_name, fontsize=9)
+            if j == 0:
+                ax.set_ylabel(row_name, fontsize=9)
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path)

@@ -1,0 +1,192 @@
+"""FP-LGN and C-LGN: likelihood grounding networks (torch). Tensors in, tensors out.
+
+Frames. A network sees a square *window* of ``WINDOW_PX`` x ``WINDOW_PX`` cells of
+``WINDOW_CELL_M`` metres centred on the reference landmark's centroid (so every input is
+landmark-centred), rasterised into the four channels of ``chatsearch.world.raster``
+(``[reference, other buildings, entrances, roads]``, row 0 = south). A query location is
+given in window pixel coordinates ``(px, py)`` = ((x - x0) / cell, (y - y0) / cell), the
+window's south-west corner ``(x0, y0)`` being pixel (0, 0) (row index = py).
+
+Parts (assembled by ``build_lgn`` from pieces passed in):
+
+- **backbone**: map ``[B, 4, S, S]`` -> feature maps ``{name: [B, C_l, S/s_l, S/s_l]}``;
+  FP-LGN: four conv stages (strides 1, 2, 4, 8) feeding torchvision's
+  ``FeaturePyramidNetwork``; C-LGN: torchvision ``resnet34`` (conv1 takes 4 channels), its last
+  stage only (stride 32).
+- **pooler**: torchvision ``roi_align`` of a square box around each query on every level
+  (box side ``ROI_BOXES_M[l]`` metres), 2 x 2 bins (the average pooling of the paper's 4 x 4
+  ROI output in one step), flattened -> ``[N, L * C * 4]``.
+- **map encoder**: dense layers over the pooled features and the query's offset from the
+  landmark centroid (metres / 100) -> ``[N, E]``.
+- **relation encoder**: one-hot relation ``[N, 14]`` -> dense -> ``[N, R]``.
+- **interaction head**: the two embeddings concatenated -> dense -> sigmoid ``[N]``.
+
+The first head layer is split (``W [m; r] = W_m m + W_r r``) so a grounder can cache the
+relation-independent half per (map, landmark, grid): identical maths, a fraction of the cost.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import asdict, dataclass, field
+
+import torch
+from torch import nn
+from torchvision.ops import FeaturePyramidNetwork, roi_align
+
+from chatsearch.vocab import RELATIONS
+
+WINDOW_PX = 96
+WINDOW_CELL_M = 2.0
+
+
+@dataclass(frozen=True)
+class LGNConfig:
+    arch: str = "fplgn"               # "fplgn" or "clgn"
+    window_px: int = WINDOW_PX
+    cell_m: float = WINDOW_CELL_M
+    widths: tuple[int, ...] = (16, 32, 48, 64)   # FP-LGN conv stages
+    fpn_channels: int = 24
+    roi_boxes_m: tuple[float, ...] = (6.0, 16.0, 48.0, 128.0)
+    map_embed: int = 128
+    rel_embed: int = 32
+    head_hidden: int = 128
+    sampling_ratio: int = 1
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "LGNConfig":
+        d = dict(d)
+        for k in ("widths", "roi_boxes_m"):
+            if k in d:
+                d[k] = tuple(d[k])
+        return cls(**d)
+
+
+def _conv(cin, cout, stride=1):
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+
+class FPNBackbone(nn.Module):
+    """Four conv stages (strides 1, 2, 4, 8) + torchvision FPN. [B, 4, S, S] -> OrderedDict of
+    [B, fpn_channels, S/s, S/s] for s in (1, 2, 4, 8)."""
+
+    def __init__(self, widths=(16, 32, 48, 64), fpn_channels=24, in_ch=4):
+        super().__init__()
+        stages, cin = [], in_ch
+        for k, w in enumerate(widths):
+            stages.append(nn.Sequential(_conv(cin, w, 1 if k == 0 else 2), _conv(w, w)))
+            cin = w
+        self.stages = nn.ModuleList(stages)
+        self.fpn = FeaturePyramidNetwork(list(widths), fpn_channels)
+        self.strides = tuple(2 ** k for k in range(len(widths)))
+        self.channels = fpn_channels
+
+    def forward(self, x: torch.Tensor) -> "OrderedDict[str, torch.Tensor]":
+        feats = OrderedDict()
+        for k, st in enumerate(self.stages):
+            x = st(x)
+            feats[f"c{k}"] = x
+        return self.fpn(feats)
+
+
+class ResNetBackbone(nn.Module):
+    """torchvision resnet34 (randomly initialised, conv1 over 4 channels), last stage only:
+    [B, 4, S, S] -> {"c5": [B, 512, S/32, S/32]}."""
+
+    def __init__(self, in_ch=4):
+        super().__init__()
+        from torchvision.models import resnet34
+
+        r = resnet34(weights=None)
+        r.conv1 = nn.Conv2d(in_ch, 64, 7, 2, 3, bias=False)
+        self.body = nn.Sequential(r.conv1, r.bn1, r.relu, r.maxpool, r.layer1, r.layer2, r.layer3, r.layer4)
+        self.strides = (32,)
+        self.channels = 512
+
+    def forward(self, x):
+        return OrderedDict(c5=self.body(x))
+
+
+class RoIPooler(nn.Module):
+    """roi_align of a box of side ``boxes_m[l]`` around each query on level l (the last box
+    size serves every remaining level when there are fewer sizes than levels, and every box
+    is pooled on a single-level backbone). Output [N, n_boxes * C * 4]."""
+
+    def __init__(self, strides, boxes_m, cell_m, sampling_ratio=1):
+        super().__init__()
+        self.strides, self.cell_m, self.sr = tuple(strides), cell_m, sampling_ratio
+        self.boxes_px = tuple(b / cell_m for b in boxes_m)
+
+    def pairs(self):
+        if len(self.strides) == 1:
+            return [(0, b) for b in self.boxes_px]
+        return [(k, self.boxes_px[min(k, len(self.boxes_px) - 1)]) for k in range(len(self.strides))]
+
+    def forward(self, feats: "OrderedDict[str, torch.Tensor]", batch_idx: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+        """batch_idx [N] (which image), q [N, 2] query (px, py) in window pixels -> [N, F]."""
+        levels = list(feats.values())
+        out = []
+        b = batch_idx.to(q.dtype)[:, None]
+        for k, side in self.pairs():
+            h = side / 2
+            # roi_align works in (x, y) image coordinates: x = column = px, y = row = py
+            boxes = torch.cat([b, q - h, q + h], dim=1)
+            out.append(roi_align(levels[k], boxes, output_size=2, spatial_scale=1.0 / self.strides[k],
+                                 sampling_ratio=self.sr, aligned=True).flatten(1))
+        return torch.cat(out, dim=1)
+
+
+class LGN(nn.Module):
+    """backbone -> pooler -> map encoder; relation encoder; interaction head -> p in (0, 1)."""
+
+    def __init__(self, cfg: LGNConfig, backbone: nn.Module, pooler: RoIPooler, map_encoder: nn.Module,
+                 rel_encoder: nn.Module, head_map: nn.Linear, head_rel: nn.Linear, head_rest: nn.Module):
+        super().__init__()
+        self.cfg = cfg
+        self.backbone, self.pooler = backbone, pooler
+        self.map_encoder, self.rel_encoder = map_encoder, rel_encoder
+        self.head_map, self.head_rel, self.head_rest = head_map, head_rel, head_rest
+
+    def features(self, maps: torch.Tensor):
+        """[B, 4, S, S] -> pyramid (cacheable per map and landmark)."""
+        return self.backbone(maps)
+
+    def map_embedding(self, feats, batch_idx: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+        """Relation-independent per-query pre-activation of the head's first layer, [N, H]."""
+        pooled = self.pooler(feats, batch_idx, q)
+        centre = self.cfg.window_px / 2.0
+        offset = (q - centre) * (self.cfg.cell_m / 100.0)  # metres / 100 from the landmark centroid
+        return self.head_map(self.map_encoder(torch.cat([pooled, offset], dim=1)))
+
+    def head(self, map_pre: torch.Tensor, relation: torch.Tensor) -> torch.Tensor:
+        """map_pre [N, H], relation [N] (index into RELATIONS) -> logits [N]."""
+        onehot = nn.functional.one_hot(relation.long(), len(RELATIONS)).to(map_pre.dtype)
+        h = torch.relu(map_pre + self.head_rel(self.rel_encoder(onehot)))
+        return self.head_rest(h).squeeze(1)
+
+    def forward(self, maps, batch_idx, q, relation) -> torch.Tensor:
+        """maps [B, 4, S, S], batch_idx [N], q [N, 2] (window px), relation [N] -> logits [N]."""
+        return self.head(self.map_embedding(self.features(maps), batch_idx, q), relation)
+
+
+def build_lgn(cfg: LGNConfig = LGNConfig()) -> LGN:
+    """Assemble FP-LGN or C-LGN from its parts."""
+    if cfg.arch == "fplgn":
+        backbone = FPNBackbone(cfg.widths, cfg.fpn_channels)
+    elif cfg.arch == "clgn":
+        backbone = ResNetBackbone()
+    else:
+        raise ValueError(f"unknown architecture {cfg.arch!r}; use fplgn or clgn")
+    pooler = RoIPooler(backbone.strides, cfg.roi_boxes_m, cfg.cell_m, cfg.sampling_ratio)
+    n_in = len(pooler.pairs()) * backbone.channels * 4 + 2
+    map_encoder = nn.Sequential(nn.Linear(n_in, 256), nn.ReLU(inplace=True), nn.Linear(256, cfg.map_embed),
+                                nn.ReLU(inplace=True))
+    rel_encoder = nn.Sequential(nn.Linear(len(RELATIONS), cfg.rel_embed), nn.ReLU(inplace=True),
+                                nn.Linear(cfg.rel_embed, cfg.rel_embed), nn.ReLU(inplace=True))
+    head_map = nn.Linear(cfg.map_embed, cfg.head_hidden)
+    head_rel = nn.Linear(cfg.rel_embed, cfg.head_hidden, bias=False)
+    head_rest = nn.Sequential(nn.Linear(cfg.head_hidden, 64), nn.ReLU(inplace=True), nn.Linear(64, 1))
+    return LGN(cfg, backbone, pooler, map_encoder, rel_encoder, head_map, head_rel, head_rest)

@@ -1,0 +1,237 @@
+"""Curriculum training of FP-LGN / C-LGN (stage 1 -> 2 -> 3), as a generator of progress events.
+
+Loss: the NLL of the yes/no labels, i.e. binary cross-entropy of the predicted probability,
+weighted by the number of judgements behind each point (soft targets ``pos / n``). Adam,
+StepLR (step 10, factor 0.6), early stopping on the validation NLL (patience 20); each stage
+starts from the previous one's best weights. Validation: the last 10 % of procedural maps
+(stages 1-2); three of the 21 training regions (stage 3). Stage-3 training images get a random
+dihedral augmentation (flip + quarter turns, compass relations relabelled) each epoch.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+import shapely
+import torch
+
+from chatsearch.ground.data import (DataPaths, PointSet, dihedral_map, dihedral_relation, load_crowd_csv,
+                                    resolve_map)
+from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
+from chatsearch.vocab import RELATIONS
+from chatsearch.world.raster import rasterize
+from chatsearch.world.types import Grid, Map
+
+REL_INDEX = {r: i for i, r in enumerate(RELATIONS)}
+
+
+def landmark_window(m: Map, landmark: str, cfg: LGNConfig) -> Grid:
+    """The network's input grid: ``window_px`` cells of ``cell_m`` centred on the landmark's centroid."""
+    c = shapely.centroid(m.building(landmark).footprint)
+    half = cfg.window_px * cfg.cell_m / 2.0
+    return Grid((c.x - half, c.y - half), cfg.cell_m, (cfg.window_px, cfg.window_px))
+
+
+def to_window_px(grid: Grid, x, y) -> np.ndarray:
+    """Query points (metres) -> window pixel coordinates (px, py), shape (N, 2)."""
+    return np.stack([(np.asarray(x) - grid.origin[0]) / grid.cell, (np.asarray(y) - grid.origin[1]) / grid.cell], 1)
+
+
+@dataclass
+class Image:
+    """One network input and the labelled queries on it."""
+
+    raster: np.ndarray   # uint8 [4, S, S]
+    q: np.ndarray        # float32 [n, 2] window px
+    rel: np.ndarray      # int64 [n]
+    pos: np.ndarray      # float32 [n]
+    n: np.ndarray        # float32 [n]
+
+
+def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = None,
+                dihedral: tuple[int, bool] = (0, False)) -> list[Image]:
+    """Group a ``PointSet`` by (map, landmark) into rasterised images (optionally transformed)."""
+    out = []
+    key = points.map_idx.astype(np.int64) * 100_000 + points.landmark
+    for k in np.unique(key):
+        mi, lm = int(k // 100_000), int(k % 100_000)
+        if keep_maps is not None and mi not in keep_maps:
+            continue
+        idx = np.flatnonzero(key == k)
+        m = resolve_map(points.maps[mi])
+        x, y = points.x[idx].astype(float), points.y[idx].astype(float)
+        rels = [RELATIONS[r] for r in points.relation[idx]]
+        rot, mirror = dihedral
+        if rot or mirror:
+            m, tf = dihedral_map(m, rot, mirror)
+            x, y = tf(x, y)
+            rels = [dihedral_relation(r, rot, mirror) for r in rels]
+        grid = landmark_window(m, f"building {lm}", cfg)
+        out.append(Image(rasterize(m, f"building {lm}", grid).astype(np.uint8),
+                         to_window_px(grid, x, y).astype(np.float32),
+                         np.array([REL_INDEX[r] for r in rels], np.int64),
+                         points.pos[idx].astype(np.float32), points.n[idx].astype(np.float32)))
+    return out
+
+
+def collate(batch: list[Image], device) -> tuple:
+    maps = torch.from_numpy(np.stack([b.raster for b in batch])).float()
+    bi = torch.from_numpy(np.concatenate([np.full(len(b.q), k) for k, b in enumerate(batch)]))
+    q = torch.from_numpy(np.concatenate([b.q for b in batch]))
+    rel = torch.from_numpy(np.concatenate([b.rel for b in batch]))
+    pos = torch.from_numpy(np.concatenate([b.pos for b in batch]))
+    n = torch.from_numpy(np.concatenate([b.n for b in batch]))
+    return tuple(t.to(device) for t in (maps, bi, q, rel, pos, n))
+
+
+def batch_nll(net: LGN, batch, device) -> tuple[torch.Tensor, float]:
+    """(sum of per-judgement NLL, number of judgements)."""
+    maps, bi, q, rel, pos, n = collate(batch, device)
+    logits = net(maps, bi, q, rel)
+    target = pos / n
+    loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, target, weight=n, reduction="sum")
+    return loss, float(n.sum())
+
+
+@torch.no_grad()
+def evaluate_images(net: LGN, images: list[Image], device, batch_images: int) -> float:
+    """Mean per-judgement NLL. (Soft-target BCE counts the entropy of the pooled labels too, so
+    it is exactly the per-judgement NLL.)"""
+    net.eval()
+    tot, cnt = 0.0, 0.0
+    for k in range(0, len(images), batch_images):
+        loss, n = batch_nll(net, images[k:k + batch_images], device)
+        tot += float(loss); cnt += n
+    return tot / max(cnt, 1.0)
+
+
+@dataclass
+class StageConfig:
+    epochs: int
+    lr: float
+    patience: int = 20
+    step: int = 10
+    gamma: float = 0.6
+
+
+@dataclass
+class TrainConfig:
+    arch: str = "fplgn"
+    stages: tuple[int, ...] = (1, 2, 3)
+    stage: dict = field(default_factory=lambda: {1: StageConfig(12, 1e-3), 2: StageConfig(12, 1e-3),
+                                                  3: StageConfig(60, 5e-5)})
+    batch_images: int = 8
+    seed: int = 0
+    device: str = "cpu"
+    val_regions: int = 3
+    max_images: int | None = None   # cap per stage (tests)
+    threads: int | None = None
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["stage"] = {str(k): asdict(v) if not isinstance(v, dict) else v for k, v in self.stage.items()}
+        return d
+
+
+def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig):
+    """(training images or a per-epoch image factory, validation images) for one stage."""
+    rng = np.random.default_rng([tcfg.seed, stage])
+    if stage in (1, 2):
+        ps = PointSet.load(paths.stage1 if stage == 1 else paths.stage2)
+        n_maps = len(ps.maps)
+        n_val = max(1, n_maps // 10)
+        train = images_from(ps, lcfg, set(range(n_maps - n_val)))
+        val = images_from(ps, lcfg, set(range(n_maps - n_val, n_maps)))
+        if tcfg.max_images:
+            train, val = train[:tcfg.max_images], val[:max(2, tcfg.max_images // 4)]
+        return (lambda epoch: train), val
+    crowd = load_crowd_csv(paths.crowd_train)
+    ps = PointSet.from_crowd(crowd)
+    regions = list(ps.maps)
+    val_idx = set(rng.choice(len(regions), size=min(tcfg.val_regions, len(regions) - 1), replace=False).tolist())
+    tr_idx = set(range(len(regions))) - val_idx
+    val = images_from(ps, lcfg, val_idx)
+    variants: dict[tuple, list[Image]] = {}
+
+    def epoch_images(epoch: int) -> list[Image]:
+        """Each epoch, every training image in one random dihedral variant (cached)."""
+        r = np.random.default_rng([tcfg.seed, 3, epoch])
+        k, mirror = int(r.integers(4)), bool(r.integers(2))
+        if (k, mirror) not in variants:
+            imgs = images_from(ps, lcfg, tr_idx, dihedral=(k, mirror))
+            variants[(k, mirror)] = imgs[:tcfg.max_images] if tcfg.max_images else imgs
+        return variants[(k, mirror)]
+
+    if tcfg.max_images:
+        val = val[:max(2, tcfg.max_images // 4)]
+    return epoch_images, val
+
+
+def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
+          init_state: dict | None = None) -> Iterator[dict]:
+    """Train through ``tcfg.stages``; yields events:
+
+    ``{"event": "stage", "stage", "train_images", "val_images"}``,
+    ``{"event": "batch", "stage", "epoch", "done", "total"}``,
+    ``{"event": "epoch", "stage", "epoch", "train_nll", "val_nll", "best", "lr"}``,
+    ``{"event": "checkpoint", "stage", "epoch", "val_nll", "model", "history"}`` (a new best),
+    ``{"event": "done", "model": LGN, "history": [...], "wall_s"}``."""
+    lcfg = lcfg or LGNConfig(arch=tcfg.arch)
+    torch.manual_seed(tcfg.seed)
+    np.random.seed(tcfg.seed)
+    if tcfg.threads:
+        torch.set_num_threads(tcfg.threads)
+    device = torch.device(tcfg.device)
+    net = build_lgn(lcfg).to(device)
+    if init_state:
+        net.load_state_dict(init_state)
+    history = []
+    t0 = time.perf_counter()
+    for stage in tcfg.stages:
+        sc = tcfg.stage[stage]
+        get_train, val = stage_data(stage, paths, lcfg, tcfg)
+        first = get_train(0)
+        yield {"event": "stage", "stage": stage, "train_images": len(first), "val_images": len(val)}
+        opt = torch.optim.Adam(net.parameters(), lr=sc.lr)
+        sched = torch.optim.lr_scheduler.StepLR(opt, step_size=sc.step, gamma=sc.gamma)
+        best, best_state, since = float("inf"), None, 0
+        rng = np.random.default_rng([tcfg.seed, 10 + stage])
+        for epoch in range(1, sc.epochs + 1):
+            imgs = get_train(epoch)
+            order = rng.permutation(len(imgs))
+            net.train()
+            tot, cnt = 0.0, 0.0
+            nb = (len(imgs) + tcfg.batch_images - 1) // tcfg.batch_images
+            for b in range(nb):
+                batch = [imgs[i] for i in order[b * tcfg.batch_images:(b + 1) * tcfg.batch_images]]
+                loss, n = batch_nll(net, batch, device)
+                opt.zero_grad()
+                (loss / n).backward()
+                opt.step()
+                tot += float(loss.detach()); cnt += n
+                yield {"event": "batch", "stage": stage, "epoch": epoch, "done": b + 1, "total": nb}
+            sched.step()
+            v = evaluate_images(net, val, device, tcfg.batch_images)
+            improved = v < best - 1e-5
+            if improved:
+                best, since = v, 0
+                best_state = {k: t.detach().clone() for k, t in net.state_dict().items()}
+            else:
+                since += 1
+            rec = {"event": "epoch", "stage": stage, "epoch": epoch, "train_nll": tot / max(cnt, 1), "val_nll": v,
+                   "best": best, "lr": opt.param_groups[0]["lr"], "wall_s": time.perf_counter() - t0}
+            history.append({k: rec[k] for k in ("stage", "epoch", "train_nll", "val_nll", "lr", "wall_s")})
+            yield rec
+            if improved:
+                yield {"event": "checkpoint", "stage": stage, "epoch": epoch, "val_nll": v, "model": net,
+                       "history": list(history)}
+            if since >= sc.patience:
+                break
+        if best_state is not None:
+            net.load_state_dict(best_state)
+    yield {"event": "done", "model": net, "history": history, "wall_s": time.perf_counter() - t0}

@@ -1,0 +1,136 @@
+"""FP-LGN / C-LGN: shapes, gradients, the split head, a tiny training run, weight files, grounder."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from chatsearch.ground.base import GrounderUnavailable, get_grounder
+from chatsearch.ground.data import DataConfig, build_data
+from chatsearch.ground.fplgn import LGNGrounder, MapTooSmall, load_weights, save_weights
+from chatsearch.ground.lgn import LGNConfig, build_lgn
+from chatsearch.ground.train import TrainConfig, StageConfig, landmark_window, to_window_px, train
+from chatsearch.vocab import Observation
+from chatsearch.world.ascii import parse_ascii_map
+from chatsearch.world.regions import load_map
+from chatsearch.world.types import Grid
+
+TINY = LGNConfig(widths=(4, 8, 8, 8), fpn_channels=4, map_embed=16, rel_embed=8, head_hidden=16)
+
+
+@pytest.mark.parametrize("cfg", [TINY, LGNConfig(arch="clgn", map_embed=16, rel_embed=8, head_hidden=16)])
+def test_shapes_and_gradients(cfg):
+    torch.manual_seed(0)
+    net = build_lgn(cfg)
+    S = cfg.window_px
+    maps = torch.rand(2, 4, S, S).round()
+    bi = torch.tensor([0, 0, 1])
+    q = torch.tensor([[10.0, 20.0], [48.0, 48.0], [90.0, 5.0]])
+    rel = torch.tensor([0, 5, 13])
+    out = net(maps, bi, q, rel)
+    assert out.shape == (3,) and torch.isfinite(out).all()
+    out.sum().backward()
+    grads = [p.grad for p in net.parameters() if p.requires_grad]
+    assert all(g is not None for g in grads) and any(float(g.abs().sum()) > 0 for g in grads)
+
+
+def test_split_head_equals_concatenation():
+    """W[m; r] = W_m m + W_r r: the cached half plus the relation half is the dense layer."""
+    torch.manual_seed(0)
+    net = build_lgn(TINY).eval()
+    m = torch.randn(5, TINY.map_embed)
+    r = torch.randn(5, TINY.rel_embed)
+    W = torch.cat([net.head_map.weight, net.head_rel.weight], 1)
+    dense = torch.cat([m, r], 1) @ W.T + net.head_map.bias
+    np.testing.assert_allclose((net.head_map(m) + net.head_rel(r)).detach(), dense.detach(), atol=1e-5)
+
+
+def test_output_depends_on_relation_and_location():
+    torch.manual_seed(0)
+    net = build_lgn(TINY).eval()
+    maps = torch.rand(1, 4, 96, 96).round()
+    q = torch.tensor([[30.0, 30.0]] * 2)
+    a = net(maps, torch.zeros(2), q, torch.tensor([0, 1]))
+    b = net(maps, torch.zeros(2), torch.tensor([[30.0, 30.0], [70.0, 60.0]]), torch.tensor([0, 0]))
+    assert a[0] != a[1] and b[0] != b[1]
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    cfg = DataConfig(stage1_maps=4, stage2_maps=4, points_per_relation=12, crowd_train_per_relation=84,
+                     crowd_test_per_relation=28)
+    return build_data(cfg, root=tmp_path_factory.mktemp("d"))
+
+
+def test_tiny_training_loss_falls(tiny_data):
+    tcfg = TrainConfig(stages=(1,), stage={1: StageConfig(8, 3e-3)}, batch_images=4, seed=0, max_images=8)
+    events = list(train(tiny_data, tcfg, TINY))
+    epochs = [e for e in events if e["event"] == "epoch"]
+    assert len(epochs) == 8
+    assert epochs[-1]["train_nll"] < epochs[0]["train_nll"] * 0.9
+    assert events[-1]["event"] == "done" and events[-1]["history"]
+
+
+def test_curriculum_runs_all_stages(tiny_data):
+    tcfg = TrainConfig(stages=(1, 2, 3), stage={k: StageConfig(1, 1e-3) for k in (1, 2, 3)}, batch_images=4,
+                       max_images=4)
+    stages = [e["stage"] for e in train(tiny_data, tcfg, TINY) if e["event"] == "stage"]
+    assert stages == [1, 2, 3]
+
+
+def test_weights_round_trip_and_errors(tmp_path):
+    torch.manual_seed(0)
+    net = build_lgn(TINY)
+    p = save_weights(net, tmp_path / "fplgn.safetensors", {"seed": 0, "data_digest": "abc"})
+    net2, meta = load_weights(p, "fplgn")
+    assert meta["seed"] == 0 and meta["config"]["widths"] == [4, 8, 8, 8]
+    for (k, a), (_, b) in zip(net.state_dict().items(), net2.state_dict().items()):
+        assert torch.equal(a, b), k
+    with pytest.raises(GrounderUnavailable, match="no weights file; regenerate it with `chatsearch train --arch fplgn`"):
+        load_weights(tmp_path / "none.safetensors", "fplgn")
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00{not json}")
+    with pytest.raises(GrounderUnavailable, match="corrupt weights file"):
+        load_weights(bad, "fplgn")
+    with pytest.raises(GrounderUnavailable, match="holds fplgn weights, not clgn"):
+        load_weights(p, "clgn")
+    half = save_weights(net, tmp_path / "h.safetensors", {}, half=True)
+    net3, meta3 = load_weights(half)
+    assert meta3["dtype"] == "float16"
+
+
+def test_grounder_grid_equals_points_and_is_cached():
+    torch.manual_seed(0)
+    g = LGNGrounder(build_lgn(TINY).eval())
+    m = load_map()
+    grid = Grid.for_map(m, 5.0)
+    p = g.likelihood(Observation("bag", "near", "building 3"), m, grid)
+    X, Y = grid.centers()
+    q = g.likelihood_at("near", "building 3", m, X.ravel(), Y.ravel()).reshape(grid.shape)
+    assert p.shape == grid.shape and 0 < p.min() and p.max() < 1
+    np.testing.assert_allclose(p, q, atol=1e-6)
+    assert any(k[0] == "lgn-grid" for k in m._cache if isinstance(k, tuple))
+    p2 = g.likelihood(Observation("bag", "far from", "building 3"), m, grid)
+    assert not np.allclose(p, p2)
+
+
+def test_window_is_landmark_centred():
+    m = load_map()
+    w = landmark_window(m, "building 3", TINY)
+    c = m.building("building 3").footprint.centroid
+    px = to_window_px(w, [c.x], [c.y])[0]
+    np.testing.assert_allclose(px, [48.0, 48.0])
+
+
+def test_map_too_small():
+    g = LGNGrounder(build_lgn(TINY).eval())
+    m = parse_ascii_map("A A .\n. . .")
+    with pytest.raises(MapTooSmall, match="too small for fplgn"):
+        g.likelihood(Observation("bag", "near", "building 1"), m, Grid.for_map(m))
+
+
+def test_missing_weights_via_registry(tmp_path, monkeypatch):
+    monkeypatch.setenv("CHATSEARCH_MODELS", str(tmp_path))
+    with pytest.raises(GrounderUnavailable, match="clgn.safetensors: no weights file"):
+        get_grounder("clgn")
