@@ -61,25 +61,6 @@ def likelihood_png(m: Map, grid: Grid, heat: np.ndarray, path: str | Path, title
     return path
 
 
-def panel_png(m: Map, grid: Grid, heats: list[tuple[str, np.ndarray]], path: str | Path, title: str,
-              highlight: str | None = None) -> Path:
-    """Several likelihood maps of one map side by side."""
-    plt = _plt()
-    fig, axes = plt.subplots(1, len(heats), figsize=(3.2 * len(heats), 3.6), dpi=120, squeeze=False)
-    x0, y0, x1, y1 = grid.bounds
-    for ax, (name, h) in zip(axes[0], heats):
-        ax.imshow(h, origin="lower", extent=(x0, x1, y0, y1), cmap="inferno", vmin=0.0, vmax=1.0)
-        draw_map(ax, m, highlight, labels=False)
-        ax.set_title(name, fontsize=9)
-        ax.set_xticks([]); ax.set_yticks([])
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
-
-
 def nll_histograms_png(nll: dict[str, np.ndarray], path: str | Path, note: str = "") -> Path:
     """The paper's histogram figure: per-judgement NLL on [0, 2], one panel per model."""
     plt = _plt()
