@@ -134,3 +134,23 @@ def test_missing_weights_via_registry(tmp_path, monkeypatch):
     monkeypatch.setenv("CHATSEARCH_MODELS", str(tmp_path))
     with pytest.raises(GrounderUnavailable, match="clgn.safetensors: no weights file"):
         get_grounder("clgn")
+
+
+def test_cli_reports_weight_problems(tmp_path, monkeypatch, capsys):
+    from chatsearch.cli import main
+
+    monkeypatch.setenv("CHATSEARCH_MODELS", str(tmp_path))
+    assert main(["ground", "--landmark", "building 1", "--relation", "near", "--grounder", "fplgn"]) == 2
+    err = capsys.readouterr().err
+    assert "fplgn.safetensors: no weights file" in err and "chatsearch train --arch fplgn" in err
+    (tmp_path / "clgn.safetensors").write_bytes(b"garbage")
+    assert main(["ground", "--landmark", "building 1", "--relation", "near", "--grounder", "clgn"]) == 2
+    assert "corrupt weights file" in capsys.readouterr().err
+    m = parse_ascii_map("A A .\n. . .")
+    from chatsearch.world.geojson import save_geojson
+    save_geojson(m, tmp_path / "tiny.geojson")
+    torch.manual_seed(0)
+    save_weights(build_lgn(TINY), tmp_path / "fplgn.safetensors", {})
+    assert main(["ground", "--map", str(tmp_path / "tiny.geojson"), "--landmark", "building 1", "--relation", "near",
+                 "--grounder", "fplgn"]) == 2
+    assert "too small for fplgn" in capsys.readouterr().err

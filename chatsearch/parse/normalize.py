@@ -1,0 +1,142 @@
+"""Deterministic text normalisation shared by the parsers: case, Unicode, contractions, numbers
+written as words, building references ("bldg 12", "#12", "b12", "building no. 12"), and typo
+correction of the words that carry meaning (relations, negation, "building", targets, names).
+"""
+
+from __future__ import annotations
+
+import re
+import unicodedata
+
+from rapidfuzz import fuzz, process
+from rapidfuzz.distance import DamerauLevenshtein
+
+from chatsearch.vocab import SYNONYMS
+
+UNITS = {w: i for i, w in enumerate("zero one two three four five six seven eight nine ten eleven twelve thirteen "
+                                    "fourteen fifteen sixteen seventeen eighteen nineteen".split())}
+TENS = {"twenty": 20, "thirty": 30, "forty": 40, "fifty": 50, "sixty": 60, "seventy": 70, "eighty": 80, "ninety": 90}
+ORDINALS = {"first": 1, "second": 2, "third": 3, "fourth": 4, "fifth": 5, "sixth": 6, "seventh": 7, "eighth": 8,
+            "ninth": 9, "tenth": 10}
+
+NUMBER_WORDS = set(UNITS) | set(TENS) | set(ORDINALS)
+
+CONTRACTIONS = [
+    (r"\b(is|are|was|were|do|does|did|has|have|ca|wo|could|should|would)nt\b", r"\1n't"),  # "isnt" -> "isn't"
+    (r"\bdont\b", "don't"), (r"\bcant\b", "can't"), (r"\bno\.\s*(?=\d)", "number "), (r"\bnr\.\s*(?=\d)", "number "),
+    (r"\b(bldg|blg|bld)\.\s*", r"\1 "), (r"\b(bldg|blg|bld|building|b)\s*#\s*(?=\d)", r"\1 "),
+    (r"\bcan't\b", "can not"), (r"\bcannot\b", "can not"), (r"\bwon't\b", "will not"), (r"\bain't\b", "is not"),
+    (r"\b(\w+)n't\b", r"\1 not"), (r"\b(it|there|that|what|here|he|she)'s\b", r"\1 is"),
+    (r"\b(\w+)'s\b(?=\s+(?:not|no|near|by|at|in|inside|outside|behind|next|far|around|across|opposite|beside|"
+     r"close|north|south|east|west|right|just|probably|maybe|definitely|somewhere|located|sitting|lying|left|"
+     r"placed|hidden|out|on|to|over|under|on|up|down|nowhere|kind|sort|somewhat|likely|adjacent|alongside|within|"
+     r"directly|a|an|the|possibly|still|actually|really|not))", r"\1 is"),
+    (r"\b(\w+)'re\b", r"\1 are"), (r"\b(\w+)'m\b", r"\1 am"), (r"\b(\w+)'ve\b", r"\1 have"),
+    (r"\b(\w+)'ll\b", r"\1 will"), (r"\b(\w+)'d\b", r"\1 would"),
+]
+
+BUILDING_WORDS = ("building", "bldg", "bldg.", "blg", "bld", "bdg", "bulding", "buidling", "buildign", "biulding",
+                  "builing", "buildng", "buliding", "bilding", "buiding", "buildin", "house", "block", "structure")
+
+#: words whose typos are worth fixing (they carry relation, negation or reference)
+KEYWORDS = sorted({w for phrase in SYNONYMS for w in phrase.split()} | {
+    "building", "not", "no", "nowhere", "never", "near", "front", "behind", "inside", "outside", "across",
+    "opposite", "north", "south", "east", "west", "next", "beside", "far", "around", "close", "away", "sorry",
+    "mean", "meant", "actually", "there", "see", "bag", "street", "road", "from", "of", "side", "the",
+    "somewhere", "definitely", "probably", "maybe", "think", "located", "seen", "spotted", "left", "near",
+} - {"in", "at", "by", "to"})
+
+
+RELATION_NUMBER = re.compile(r"\b(" + "|".join(re.escape(p) for p in sorted(SYNONYMS, key=len, reverse=True))
+                             + r")\s+#?(\d+)\b")
+
+
+def _number(words: list[str], k: int) -> tuple[int | None, int]:
+    """A number written as words at ``words[k]``: (value, words used) or (None, 0)."""
+    w = words[k]
+    if w in TENS:
+        if k + 1 < len(words) and words[k + 1] in UNITS and 0 < UNITS[words[k + 1]] < 10:
+            return TENS[w] + UNITS[words[k + 1]], 2
+        return TENS[w], 1
+    m = re.fullmatch(r"(twenty|thirty|forty|fifty|sixty|seventy|eighty|ninety)-(one|two|three|four|five|six|seven|"
+                     r"eight|nine)", w)
+    if m:
+        return TENS[m.group(1)] + UNITS[m.group(2)], 1
+    if w in UNITS:
+        return UNITS[w], 1
+    return None, 0
+
+
+#: short or fused forms the fuzzy matcher cannot reach
+MISSPELLINGS = {"infront": "in front", "nxt": "next", "ner": "near", "neer": "near", "nere": "near", "nr": "near", "bhind": "behind", "nearby": "near", "besides": "beside",
+                "accross": "across", "opp": "opposite", "w/": "with", "thru": "through", "isnot": "is not"}
+
+
+def fix_typos(words: list[str], extra: set[str]) -> list[str]:
+    """Replace words that are close misspellings (rapidfuzz ratio >= 80) of a keyword or of a
+    word of a known name; short words and numbers are left alone."""
+    vocab = sorted(set(KEYWORDS) | extra)  # what a typo may be corrected into
+    vocab_set = set(vocab) | NUMBER_WORDS  # what is left alone
+    out = []
+    for w in words:
+        if w in MISSPELLINGS:
+            out.extend(MISSPELLINGS[w].split())
+            continue
+        if len(w) < 4 or w in vocab_set or not w.isalpha():
+            out.append(w)
+            continue
+        hit = process.extractOne(w, vocab, scorer=fuzz.ratio, score_cutoff=84)
+        if hit is None:  # one swapped pair of letters ("naer", "bheind")
+            hit = next(((v,) for v in vocab if len(v) == len(w) and sorted(v) == sorted(w)
+                        and DamerauLevenshtein.distance(v, w) == 1), None)
+        out.append(hit[0] if hit else w)
+    return out
+
+
+def normalize(text: str, names: tuple[str, ...] = ()) -> str:
+    """Lower-cased, tidied text in which buildings read ``building N`` and typos are fixed."""
+    t = unicodedata.normalize("NFKC", text)
+    t = "".join(ch if ch.isprintable() or ch in "\t\n" else " " for ch in t)
+    t = t.replace("’", "'").replace("‘", "'").replace("`", "'").lower()
+    for pat, rep in CONTRACTIONS:
+        t = re.sub(pat, rep, t)
+    t = re.sub(r"[^\w\s'#.,;:!?-]", " ", t)
+    t = re.sub(r"([,;:!?])", r" \1 ", t)
+    t = re.sub(r"\.(?=\s|$)", " . ", t)
+    words = t.split()
+    extra = {w for n in names for w in n.split() if len(w) >= 4 and w.isalpha()}
+    words = fix_typos(words, extra)
+    out: list[str] = []
+    k = 0
+    while k < len(words):
+        w = words[k]
+        # building references: "building 12", "bldg 12", "building no. 12", "b12", "#12", "building twelve"
+        if w in BUILDING_WORDS or w in ("building", "buildings"):
+            j = k + 1
+            if j < len(words) and words[j] in ("no", "no.", "number", "num", "nr", "nr.", "#"):
+                j += 1
+            if j < len(words):
+                num, used = _number(words, j)
+                if num is None and re.fullmatch(r"#?\d+", words[j]):
+                    num, used = int(words[j].lstrip("#")), 1
+                if num is not None:
+                    out.append(f"building {num}")
+                    k = j + used
+                    continue
+            out.append("building" if w in BUILDING_WORDS else w)
+            k += 1
+            continue
+        m = re.fullmatch(r"(?:#|b|bldg|blg|no\.?)(\d+)", w)
+        if m:
+            out.append(f"building {int(m.group(1))}")
+            k += 1
+            continue
+        if w in ("#", "b") and k + 1 < len(words) and words[k + 1].isdigit():
+            out.append(f"building {int(words[k + 1])}")
+            k += 2
+            continue
+        out.append(w)
+        k += 1
+    t = " ".join(out)
+    # a bare number right after a relation phrase is a building: "near 8" -> "near building 8"
+    return RELATION_NUMBER.sub(r"\1 building \2", t)
