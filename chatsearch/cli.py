@@ -167,8 +167,8 @@ def _train_lgn(args, paths, out, init) -> int:
     stages = (1, 2, 3) if args.stage == "all" else (int(args.stage),)
     tcfg = TrainConfig(arch=args.arch, stages=stages, seed=args.seed, device=device)
     if args.epochs or args.lr:
-        tcfg.stage = {k: StageConfig(args.epochs or v.epochs, args.lr or v.lr, v.patience, v.step, v.gamma)
-                      for k, v in tcfg.stage.items()}
+        tcfg.stage = {k: StageConfig(args.epochs or v.epochs, args.lr or v.lr, v.patience, v.step, v.gamma,
+                                     v.batch_images) for k, v in tcfg.stage.items()}
     if getattr(args, "small", False):
         tcfg.max_images = 16
     name = args.name or args.arch
@@ -315,6 +315,74 @@ def _ground(args) -> int:
     return 0
 
 
+def _parse(args) -> int:
+    import json as _json
+
+    from chatsearch.errors import UnknownLandmark
+    from chatsearch.parse.base import ParseContext, get_parser
+    from chatsearch.world.regions import load_map
+
+    m = load_map(args.map)
+    ctx = ParseContext.from_map(m, tuple(args.targets.split(",")))
+    parser = get_parser(args.parser)
+    lines = args.sentences or [ln.rstrip("\n") for ln in sys.stdin]
+    status = 0
+    for text in lines:
+        try:
+            obs = [type(o)(o.target, o.relation, ctx.canonical(o.landmark), o.negated) for o in parser.parse(text, ctx)]
+            err = None
+        except UnknownLandmark as e:
+            obs, err, status = [], str(e), 2
+        if args.json:
+            print(_json.dumps({"sentence": text, "observations": [o.to_dict() for o in obs],
+                               **({"error": "unknown_landmark", "message": err} if err else {})}))
+        elif err:
+            print(f"{text}\n  ! {err}")
+        else:
+            print(text)
+            for o in obs:
+                print(f"  - {o}")
+            if not obs:
+                print("  (no location information)")
+    return status
+
+
+def _parse_eval(args) -> int:
+    import json as _json
+
+    from chatsearch.parse.base import get_parser
+    from chatsearch.parse.evaluate import FIELDS, evaluate_parser, load_benchmark
+
+    records = load_benchmark(args.file)
+    parser = get_parser(args.parser)
+    with _RichProgress() as prog:
+        rep = evaluate_parser(parser, records, progress=prog)
+    s = rep.summary(parser.name, getattr(parser, "model_path", None))
+    if args.json:
+        print(_json.dumps(s))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    con.print(f"[bold]{parser.name}[/bold] on {args.file}: exact-record accuracy {s['accuracy']:.1%} "
+              f"({rep.correct}/{rep.n}); latency median {s['latency_ms']['median']:.1f} ms, "
+              f"p95 {s['latency_ms']['p95']:.1f} ms")
+    con.print("per-field accuracy: " + ", ".join(f"{f} {s['field_accuracy'][f]:.1%}" for f in FIELDS))
+    rels = sorted({e for e, _ in rep.confusion} | {g for _, g in rep.confusion})
+    t = Table(title="relation confusion (rows: expected, columns: predicted)")
+    t.add_column("")
+    for r in rels:
+        t.add_column(r[:6], justify="right")
+    for e in rels:
+        if any(rep.confusion[(e, g)] for g in rels):
+            t.add_row(e, *[str(rep.confusion[(e, g)] or "") for g in rels])
+    con.print(t)
+    for f in rep.failures[:20]:
+        con.print(f"[red]x[/red] {f['id']}: {f['sentence']!r}: expected {f['expected']}, got {f['got']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="chatsearch", description="Tell a search robot, in plain language, where to look.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
@@ -329,6 +397,19 @@ def build_parser() -> argparse.ArgumentParser:
     ms.add_argument("--width", type=int, default=None, help="at most this many columns (default: terminal width)")
     ms.set_defaults(func=_maps_show)
     maps.set_defaults(func=_maps_list, json=False)
+
+    pa = sub.add_parser("parse", help="parse sentences (arguments, or stdin lines) into observations")
+    pa.add_argument("sentences", nargs="*")
+    pa.add_argument("--map", default=None)
+    pa.add_argument("--targets", default="bag", help="comma-separated targets of the scenario")
+    pa.add_argument("--parser", default="rules")
+    pa.add_argument("--json", action="store_true", help="JSON lines")
+    pa.set_defaults(func=_parse)
+    pe = sub.add_parser("parse-eval", help="batch-evaluate a parser on a JSONL benchmark")
+    pe.add_argument("file")
+    pe.add_argument("--parser", default="rules")
+    pe.add_argument("--json", action="store_true")
+    pe.set_defaults(func=_parse_eval)
 
     def data_args(sp):
         sp.add_argument("--data-dir", default=None, help="data directory (default: the cache, keyed by the config)")

@@ -102,3 +102,22 @@ def test_benchmark_file_errors(tmp_path):
     p.write_text('{"id": 1, "sentence": "x"}\n')
     with pytest.raises(BenchmarkFileError, match="line 1: not a benchmark record"):
         load_benchmark(p)
+
+
+def test_cli_parse_and_parse_eval(capsys):
+    import json
+
+    from chatsearch.cli import main
+
+    assert main(["parse", "--json", "the bag's not in front of bldg 3, sorry I mean 4", "hello"]) == 0
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert lines[0]["observations"] == [{"target": "bag", "relation": "in front of", "landmark": "building 4",
+                                         "negated": True}]
+    assert lines[1]["observations"] == []
+    assert main(["parse", "near building 99"]) == 2
+    assert "no landmark 'building 99'" in capsys.readouterr().out
+    assert main(["parse-eval", str(DATA / "parse_dev.jsonl"), "--parser", "rules", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["n"] >= 300 and s["parser"] == "rules" and {"median", "p95"} <= set(s["latency_ms"])
+    assert main(["parse-eval", "nope.jsonl"]) == 2
+    assert "no such file" in capsys.readouterr().err

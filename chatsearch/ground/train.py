@@ -117,14 +117,15 @@ class StageConfig:
     patience: int = 20
     step: int = 10
     gamma: float = 0.6
+    batch_images: int | None = None  # images per optimiser step (default: TrainConfig.batch_images)
 
 
 @dataclass
 class TrainConfig:
     arch: str = "fplgn"
     stages: tuple[int, ...] = (1, 2, 3)
-    stage: dict = field(default_factory=lambda: {1: StageConfig(12, 1e-3), 2: StageConfig(12, 1e-3),
-                                                  3: StageConfig(60, 5e-5)})
+    stage: dict = field(default_factory=lambda: {1: StageConfig(16, 1e-3), 2: StageConfig(10, 1e-3),
+                                                  3: StageConfig(60, 5e-5, batch_images=2)})
     batch_images: int = 8
     seed: int = 0
     device: str = "cpu"
@@ -206,9 +207,10 @@ def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
             order = rng.permutation(len(imgs))
             net.train()
             tot, cnt = 0.0, 0.0
-            nb = (len(imgs) + tcfg.batch_images - 1) // tcfg.batch_images
+            bs = sc.batch_images or tcfg.batch_images
+            nb = (len(imgs) + bs - 1) // bs
             for b in range(nb):
-                batch = [imgs[i] for i in order[b * tcfg.batch_images:(b + 1) * tcfg.batch_images]]
+                batch = [imgs[i] for i in order[b * bs:(b + 1) * bs]]
                 loss, n = batch_nll(net, batch, device)
                 opt.zero_grad()
                 (loss / n).backward()

@@ -62,6 +62,7 @@ def register(name: str):
 
 
 def get_parser(name: str, **kwargs) -> Parser:
+    import chatsearch.parse.llm  # noqa: F401
     import chatsearch.parse.rules  # noqa: F401
 
     if name not in _REGISTRY:
