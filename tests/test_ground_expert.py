@@ -147,7 +147,7 @@ def test_unknown_landmark_and_grounder():
     m = load_map()
     with pytest.raises(UnknownLandmark):
         ExpertGrounder().likelihood(Observation("bag", "near", "building 99"), m, Grid.for_map(m, 4.0))
-    with pytest.raises(Exception, match="unknown grounder 'magic'; use one of: chance, expert"):
+    with pytest.raises(Exception, match="unknown grounder 'magic'; use one of: chance, clgn, expert, fplgn"):
         get_grounder("magic")
 
 

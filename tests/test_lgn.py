@@ -24,7 +24,7 @@ def test_shapes_and_gradients(cfg):
     torch.manual_seed(0)
     net = build_lgn(cfg)
     S = cfg.window_px
-    maps = torch.rand(2, 4, S, S).round()
+    maps = torch.rand(2, cfg.in_channels, S, S).round()
     bi = torch.tensor([0, 0, 1])
     q = torch.tensor([[10.0, 20.0], [48.0, 48.0], [90.0, 5.0]])
     rel = torch.tensor([0, 5, 13])
@@ -49,7 +49,7 @@ def test_split_head_equals_concatenation():
 def test_output_depends_on_relation_and_location():
     torch.manual_seed(0)
     net = build_lgn(TINY).eval()
-    maps = torch.rand(1, 4, 96, 96).round()
+    maps = torch.rand(1, TINY.in_channels, 96, 96).round()
     q = torch.tensor([[30.0, 30.0]] * 2)
     a = net(maps, torch.zeros(2), q, torch.tensor([0, 1]))
     b = net(maps, torch.zeros(2), torch.tensor([[30.0, 30.0], [70.0, 60.0]]), torch.tensor([0, 0]))

@@ -64,3 +64,22 @@ def test_cached_layers_are_read_only(two_blocks):
     r = rasterize(two_blocks, "A", grid)
     r[:] = 0  # the caller's copy is theirs
     assert rasterize(two_blocks, "A", grid).sum() > 0
+
+
+def test_distance_channels_match_brute_force(two_blocks):
+    from chatsearch.world.raster import DISTANCE_CLIP, DISTANCE_SCALE_M, distance_channels
+
+    grid = Grid.for_map(two_blocks, 1.0)
+    binary = rasterize(two_blocks, "A", grid)
+    d = distance_channels(two_blocks, "A", grid, binary) * DISTANCE_SCALE_M
+    fp = two_blocks.building("A").footprint
+    X, Y = grid.centers()
+    for i in range(grid.shape[0]):
+        for j in range(grid.shape[1]):
+            p = Point(X[i, j], Y[i, j])
+            want = -fp.boundary.distance(p) if fp.contains(p) else fp.distance(p)
+            assert d[0, i, j] == pytest.approx(want, abs=1e-3)
+            for k in (1, 2, 3):  # nearest cell of channel k, cell-centre to cell-centre
+                rr, cc = np.nonzero(binary[k])
+                want_k = np.sqrt((rr - i) ** 2 + (cc - j) ** 2).min() * grid.cell if len(rr) else DISTANCE_CLIP * DISTANCE_SCALE_M
+                assert d[k, i, j] == pytest.approx(min(want_k, DISTANCE_CLIP * DISTANCE_SCALE_M), abs=1e-3)

@@ -16,10 +16,9 @@ import torch
 from chatsearch.errors import ChatsearchError
 from chatsearch.ground.base import GrounderUnavailable, clip, register
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
-from chatsearch.ground.train import landmark_window, to_window_px
+from chatsearch.ground.train import landmark_window, lgn_input, to_window_px
 from chatsearch.paths import models_dir
 from chatsearch.vocab import RELATIONS, Observation
-from chatsearch.world.raster import rasterize
 from chatsearch.world.types import Grid, Map
 
 WEIGHTS = {"fplgn": "fplgn.safetensors", "clgn": "clgn.safetensors"}
@@ -100,7 +99,7 @@ class LGNGrounder:
         if key not in m._cache:
             self._check(m)
             grid = landmark_window(m, b.id, self.net.cfg)
-            x = torch.from_numpy(rasterize(m, b.id, grid))[None]
+            x = torch.from_numpy(lgn_input(m, b.id, self.net.cfg, grid))[None]
             m._cache[key] = (grid, self.net.features(x))
         return m._cache[key]
 

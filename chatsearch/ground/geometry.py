@@ -23,6 +23,7 @@ import numpy as np
 import shapely
 import shapely.ops
 
+from chatsearch.world.raster import grid_boundary_distance
 from chatsearch.world.types import Building, Map
 
 COMPASS = {"north of": (0.0, 1.0), "south of": (0.0, -1.0), "east of": (1.0, 0.0), "west of": (-1.0, 0.0)}
@@ -75,32 +76,6 @@ class Front:
     origins: np.ndarray
     normals: np.ndarray
     face: bool
-
-
-def _rings(geom) -> list[np.ndarray]:
-    polys = [geom] if geom.geom_type == "Polygon" else list(geom.geoms)
-    return [np.asarray(r.coords) for p in polys for r in (p.exterior, *p.interiors)]
-
-
-def grid_boundary_distance(xs: np.ndarray, ys: np.ndarray, geom) -> np.ndarray:
-    """Distance from every grid point (ys[i], xs[j]) to the outline of ``geom``, shape (H, W).
-
-    One pass per edge over the (H, W) grid, broadcasting the separable coordinates (float32,
-    error below 1e-4 m at map scale); equal to ``shapely.distance(geom.boundary, points)``."""
-    xs = np.asarray(xs, np.float32)
-    ys = np.asarray(ys, np.float32)
-    best = np.full((len(ys), len(xs)), np.inf, np.float32)
-    for ring in _rings(geom):
-        for (ax, ay), (bx, by) in zip(ring[:-1], ring[1:]):
-            dx, dy = np.float32(bx - ax), np.float32(by - ay)
-            l2 = max(float(dx * dx + dy * dy), 1e-12)
-            apx = (xs - np.float32(ax))[None, :]
-            apy = (ys - np.float32(ay))[:, None]
-            t = np.clip(apx * np.float32(dx / l2) + apy * np.float32(dy / l2), 0.0, 1.0)
-            ex = apx - t * dx
-            ey = apy - t * dy
-            np.minimum(best, ex * ex + ey * ey, out=best)
-    return np.sqrt(best, dtype=np.float32).astype(np.float64)
 
 
 class LandmarkFeatures:

@@ -3,13 +3,15 @@
 Frames. A network sees a square *window* of ``WINDOW_PX`` x ``WINDOW_PX`` cells of
 ``WINDOW_CELL_M`` metres centred on the reference landmark's centroid (so every input is
 landmark-centred), rasterised into the four channels of ``chatsearch.world.raster``
-(``[reference, other buildings, entrances, roads]``, row 0 = south). A query location is
+(``[reference, other buildings, entrances, roads]``, row 0 = south) and, by default, four
+distance channels (``distance_channels``: signed distance to the reference outline, distance to
+other buildings, entrances and roads), so that the pooled features carry metric geometry. A query location is
 given in window pixel coordinates ``(px, py)`` = ((x - x0) / cell, (y - y0) / cell), the
 window's south-west corner ``(x0, y0)`` being pixel (0, 0) (row index = py).
 
 Parts (assembled by ``build_lgn`` from pieces passed in):
 
-- **backbone**: map ``[B, 4, S, S]`` -> feature maps ``{name: [B, C_l, S/s_l, S/s_l]}``;
+- **backbone**: map ``[B, C, S, S]`` -> feature maps ``{name: [B, C_l, S/s_l, S/s_l]}``;
   FP-LGN: four conv stages (strides 1, 2, 4, 8) feeding torchvision's
   ``FeaturePyramidNetwork``; C-LGN: torchvision ``resnet34`` (conv1 takes 4 channels), its last
   stage only (stride 32).
@@ -43,6 +45,7 @@ WINDOW_CELL_M = 2.0
 @dataclass(frozen=True)
 class LGNConfig:
     arch: str = "fplgn"               # "fplgn" or "clgn"
+    in_channels: int = 8              # 4 map channels + 4 distance channels (or 4: map only)
     window_px: int = WINDOW_PX
     cell_m: float = WINDOW_CELL_M
     widths: tuple[int, ...] = (16, 32, 48, 64)   # FP-LGN conv stages
@@ -175,9 +178,9 @@ class LGN(nn.Module):
 def build_lgn(cfg: LGNConfig = LGNConfig()) -> LGN:
     """Assemble FP-LGN or C-LGN from its parts."""
     if cfg.arch == "fplgn":
-        backbone = FPNBackbone(cfg.widths, cfg.fpn_channels)
+        backbone = FPNBackbone(cfg.widths, cfg.fpn_channels, cfg.in_channels)
     elif cfg.arch == "clgn":
-        backbone = ResNetBackbone()
+        backbone = ResNetBackbone(cfg.in_channels)
     else:
         raise ValueError(f"unknown architecture {cfg.arch!r}; use fplgn or clgn")
     pooler = RoIPooler(backbone.strides, cfg.roi_boxes_m, cfg.cell_m, cfg.sampling_ratio)

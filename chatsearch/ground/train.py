@@ -24,7 +24,7 @@ from chatsearch.ground.data import (DataPaths, PointSet, dihedral_map, dihedral_
                                     resolve_map)
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
 from chatsearch.vocab import RELATIONS
-from chatsearch.world.raster import rasterize
+from chatsearch.world.raster import distance_channels, rasterize
 from chatsearch.world.types import Grid, Map
 
 REL_INDEX = {r: i for i, r in enumerate(RELATIONS)}
@@ -37,6 +37,16 @@ def landmark_window(m: Map, landmark: str, cfg: LGNConfig) -> Grid:
     return Grid((c.x - half, c.y - half), cfg.cell_m, (cfg.window_px, cfg.window_px))
 
 
+def lgn_input(m: Map, landmark: str, cfg: LGNConfig, grid: Grid | None = None) -> np.ndarray:
+    """The network input on the landmark's window: float32 [in_channels, S, S] = the four
+    ``rasterize`` channels, then (with 8 channels) the four ``distance_channels``."""
+    grid = grid or landmark_window(m, landmark, cfg)
+    binary = rasterize(m, landmark, grid)
+    if cfg.in_channels == 4:
+        return binary
+    return np.concatenate([binary, distance_channels(m, landmark, grid, binary)])
+
+
 def to_window_px(grid: Grid, x, y) -> np.ndarray:
     """Query points (metres) -> window pixel coordinates (px, py), shape (N, 2)."""
     return np.stack([(np.asarray(x) - grid.origin[0]) / grid.cell, (np.asarray(y) - grid.origin[1]) / grid.cell], 1)
@@ -46,7 +56,7 @@ def to_window_px(grid: Grid, x, y) -> np.ndarray:
 class Image:
     """One network input and the labelled queries on it."""
 
-    raster: np.ndarray   # uint8 [4, S, S]
+    raster: np.ndarray   # float16 [C, S, S] (``lgn_input``)
     q: np.ndarray        # float32 [n, 2] window px
     rel: np.ndarray      # int64 [n]
     pos: np.ndarray      # float32 [n]
@@ -72,7 +82,7 @@ def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = N
             x, y = tf(x, y)
             rels = [dihedral_relation(r, rot, mirror) for r in rels]
         grid = landmark_window(m, f"building {lm}", cfg)
-        out.append(Image(rasterize(m, f"building {lm}", grid).astype(np.uint8),
+        out.append(Image(lgn_input(m, f"building {lm}", cfg, grid).astype(np.float16),
                          to_window_px(grid, x, y).astype(np.float32),
                          np.array([REL_INDEX[r] for r in rels], np.int64),
                          points.pos[idx].astype(np.float32), points.n[idx].astype(np.float32)))

@@ -79,6 +79,55 @@ def static_layers(m: Map, grid: Grid) -> np.ndarray:
     return m._cache[key]
 
 
+def _rings(geom) -> list[np.ndarray]:
+    polys = [geom] if geom.geom_type == "Polygon" else list(geom.geoms)
+    return [np.asarray(r.coords) for p in polys for r in (p.exterior, *p.interiors)]
+
+
+def grid_boundary_distance(xs: np.ndarray, ys: np.ndarray, geom) -> np.ndarray:
+    """Distance from every grid point (ys[i], xs[j]) to the outline of ``geom``, shape (H, W).
+
+    One pass per edge over the (H, W) grid, broadcasting the separable coordinates (float32,
+    error below 1e-4 m at map scale); equal to ``shapely.distance(geom.boundary, points)``."""
+    xs = np.asarray(xs, np.float32)
+    ys = np.asarray(ys, np.float32)
+    best = np.full((len(ys), len(xs)), np.inf, np.float32)
+    for ring in _rings(geom):
+        for (ax, ay), (bx, by) in zip(ring[:-1], ring[1:]):
+            dx, dy = np.float32(bx - ax), np.float32(by - ay)
+            l2 = max(float(dx * dx + dy * dy), 1e-12)
+            apx = (xs - np.float32(ax))[None, :]
+            apy = (ys - np.float32(ay))[:, None]
+            t = np.clip(apx * np.float32(dx / l2) + apy * np.float32(dy / l2), 0.0, 1.0)
+            ex = apx - t * dx
+            ey = apy - t * dy
+            np.minimum(best, ex * ex + ey * ey, out=best)
+    return np.sqrt(best, dtype=np.float32).astype(np.float64)
+
+
+DISTANCE_SCALE_M = 32.0
+DISTANCE_CLIP = 4.0
+
+
+def distance_channels(m: Map, reference: str, grid: Grid, binary: np.ndarray | None = None) -> np.ndarray:
+    """float32 [4, H, W]: distances (metres / ``DISTANCE_SCALE_M``, clipped to +-``DISTANCE_CLIP``)
+    from each cell centre to the reference outline (exact; negative inside), and to the nearest
+    other-building, entrance and road cell (Euclidean distance transform of ``rasterize``'s
+    channels 1-3; cells beyond the grid count as empty)."""
+    from scipy.ndimage import distance_transform_edt
+
+    binary = rasterize(m, reference, grid) if binary is None else binary
+    ref = m.building(reference)
+    out = np.empty((4,) + grid.shape, dtype=np.float32)
+    d = grid_boundary_distance(grid.xs(), grid.ys(), ref.footprint)
+    out[0] = np.where(binary[0] > 0, -d, d)
+    big = DISTANCE_CLIP * DISTANCE_SCALE_M
+    for k, ch in enumerate(binary[1:4], start=1):
+        out[k] = distance_transform_edt(ch == 0) * grid.cell if ch.any() else big
+    np.clip(out / DISTANCE_SCALE_M, -DISTANCE_CLIP, DISTANCE_CLIP, out=out)
+    return out
+
+
 def rasterize(m: Map, reference: str, grid: Grid) -> np.ndarray:
     """float32 [4, H, W]: ``CHANNELS`` for reference landmark ``reference`` (id or OSM name)."""
     ref = m.building(reference)
