@@ -1,0 +1,1 @@
+"""The simulated search world: scenarios, robot, planner, security cameras, simulated operator."""
