@@ -1,0 +1,126 @@
+"""Search scenarios: a map, a hidden static target (the bag) in free space, a robot start and the
+security cameras, all drawn from a seed; plus the checks that reject impossible ones."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from chatsearch.errors import ChatsearchError
+from chatsearch.fusion.detector import visibility
+from chatsearch.world.raster import building_index
+from chatsearch.world.regions import load_map
+from chatsearch.world.types import Grid, Map
+
+SIM_CELL_M = 1.0          # the robot moves one cell (1 m) per 1 s step
+CAMERA_RANGE_M = 40.0
+CAMERA_FOV_DEG = 45.0
+
+
+class ScenarioError(ChatsearchError):
+    pass
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A fixed security camera: position (metres), heading (degrees, 0 = east, counter-clockwise)."""
+
+    x: float
+    y: float
+    heading_deg: float
+    fov_deg: float = CAMERA_FOV_DEG
+    range_m: float = CAMERA_RANGE_M
+
+    def view(self, grid: Grid, blocked: np.ndarray) -> np.ndarray:
+        return visibility(grid, (self.x, self.y), self.range_m, blocked, self.heading_deg, self.fov_deg)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    map_name: str
+    target: tuple[float, float]
+    start: tuple[float, float]
+    cameras: tuple[Camera, ...] = ()
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["cameras"] = [asdict(c) for c in self.cameras]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Scenario":
+        return cls(d["map_name"], tuple(d["target"]), tuple(d["start"]),
+                   tuple(Camera(**c) for c in d.get("cameras", [])), int(d.get("seed", 0)))
+
+
+def blocked_cells(m: Map, grid: Grid) -> np.ndarray:
+    """bool [H, W]: cells whose centre lies in a building."""
+    return building_index(m, grid) > 0
+
+
+def validate(s: Scenario, m: Map, grid: Grid | None = None) -> None:
+    """Raise ``ScenarioError`` for a target inside a building or off the map, or a start with no
+    free cell around it."""
+    grid = grid or Grid.for_map(m, SIM_CELL_M)
+    blocked = blocked_cells(m, grid)
+    for what, (x, y) in (("target", s.target), ("robot start", s.start)):
+        r, c = grid.world_to_cell(x, y)
+        if not grid.contains_cell(r, c):
+            raise ScenarioError(f"scenario {s.seed}: the {what} ({x:.1f}, {y:.1f}) is off map {m.name!r} "
+                                f"({m.width:.0f} m x {m.height:.0f} m); move it inside")
+        if what == "target" and blocked[r, c]:
+            raise ScenarioError(f"scenario {s.seed}: the target ({x:.1f}, {y:.1f}) is inside a building; "
+                                "put it in free space")
+        if what == "robot start":
+            win = blocked[max(0, r - 1):r + 2, max(0, c - 1):c + 2]
+            if win.all():
+                raise ScenarioError(f"scenario {s.seed}: the robot start ({x:.1f}, {y:.1f}) has no free cell "
+                                    "around it; move it into the open")
+
+
+def random_scenario(map_name: str, seed: int, n_cameras: int = 6, min_separation_m: float = 60.0) -> Scenario:
+    """Target and start uniform over free cells (at least ``min_separation_m`` apart when the map
+    allows), cameras on free cells near the map's edge looking towards its centre (+- 30°)."""
+    m = load_map(map_name)
+    grid = Grid.for_map(m, SIM_CELL_M)
+    blocked = blocked_cells(m, grid)
+    rng = np.random.default_rng(seed)
+    free = np.argwhere(~blocked)
+    if len(free) < 2:
+        raise ScenarioError(f"map {m.name!r} has no free space for a search")
+    t = free[rng.integers(len(free))]
+    tx, ty = grid.cell_to_world(*t)
+    far = [f for f in free if np.hypot(*(grid.cell_to_world(*f)[k] - (tx, ty)[k] for k in (0, 1))) >= min_separation_m]
+    pool = far if far else [f for f in free if tuple(f) != tuple(t)]
+    s = pool[rng.integers(len(pool))]
+    cx, cy = (m.bounds[0] + m.bounds[2]) / 2, (m.bounds[1] + m.bounds[3]) / 2
+    X, Y = grid.centers()
+    edge = np.minimum.reduce([X - m.bounds[0], m.bounds[2] - X, Y - m.bounds[1], m.bounds[3] - Y])
+    ring = np.argwhere(~blocked & (edge < 25.0))
+    cams = []
+    for k in range(n_cameras if len(ring) else 0):
+        r, c = ring[rng.integers(len(ring))]
+        x, y = grid.cell_to_world(r, c)
+        heading = float(np.degrees(np.arctan2(cy - y, cx - x)) + rng.uniform(-30, 30))
+        cams.append(Camera(round(x, 2), round(y, 2), round(heading, 1)))
+    return Scenario(m.name, (round(tx, 2), round(ty, 2)), tuple(round(v, 2) for v in grid.cell_to_world(*s)),
+                    tuple(cams), seed)
+
+
+def load_scenarios(path: str | Path) -> list[Scenario]:
+    """Scenarios from a JSON list (``Scenario.to_dict`` records), each validated."""
+    path = Path(path)
+    try:
+        raw = json.loads(path.read_text())
+        scen = [Scenario.from_dict(d) for d in raw]
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
+        raise ScenarioError(f"{path}: not a list of scenarios ({e})") from None
+    for s in scen:
+        validate(s, load_map(s.map_name))
+    return scen

@@ -1,0 +1,50 @@
+import json
+
+import numpy as np
+import pytest
+
+from chatsearch.sim.scenario import (Camera, Scenario, ScenarioError, blocked_cells, load_scenarios,
+                                     random_scenario, validate)
+from chatsearch.world.regions import DEFAULT_MAP, load_map
+from chatsearch.world.types import Grid
+
+
+def test_random_scenarios_are_valid_and_seeded():
+    a, b = random_scenario(DEFAULT_MAP, 3), random_scenario(DEFAULT_MAP, 3)
+    assert a == b and a != random_scenario(DEFAULT_MAP, 4)
+    m = load_map(DEFAULT_MAP)
+    for seed in range(10):
+        s = random_scenario(DEFAULT_MAP, seed)
+        validate(s, m)
+        assert np.hypot(s.target[0] - s.start[0], s.target[1] - s.start[1]) >= 60.0
+        assert len(s.cameras) == 6
+
+
+def test_cameras_see_cones_occluded_by_buildings():
+    m = load_map(DEFAULT_MAP)
+    grid = Grid.for_map(m, 1.0)
+    blocked = blocked_cells(m, grid)
+    s = random_scenario(DEFAULT_MAP, 1)
+    views = [c.view(grid, blocked) for c in s.cameras]
+    assert all(v.any() for v in views)
+    cone = Camera(100.0, 100.0, 0.0).view(grid, np.zeros_like(blocked))
+    assert cone.sum() == pytest.approx(np.pi * 40 ** 2 * 45 / 360, rel=0.1)  # a 45° sector of 40 m
+    assert (Camera(100.0, 100.0, 0.0).view(grid, blocked) <= cone).all()
+
+
+def test_bad_scenarios(tmp_path):
+    m = load_map(DEFAULT_MAP)
+    inside = m.buildings[0].footprint.representative_point()
+    with pytest.raises(ScenarioError, match="target .* is inside a building"):
+        validate(Scenario(DEFAULT_MAP, (inside.x, inside.y), (1.0, 1.0)), m)
+    with pytest.raises(ScenarioError, match="is off map"):
+        validate(Scenario(DEFAULT_MAP, (500.0, 5.0), (1.0, 1.0)), m)
+    big = max(m.buildings, key=lambda b: b.footprint.area).footprint.representative_point()
+    with pytest.raises(ScenarioError, match="no free cell around it"):
+        validate(Scenario(DEFAULT_MAP, (1.0, 1.0), (big.x, big.y)), m)
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps([random_scenario(DEFAULT_MAP, 0).to_dict()]))
+    assert load_scenarios(p)[0] == random_scenario(DEFAULT_MAP, 0)
+    p.write_text("{broken")
+    with pytest.raises(ScenarioError, match="not a list of scenarios"):
+        load_scenarios(p)
