@@ -62,6 +62,15 @@ def blocked_cells(m: Map, grid: Grid) -> np.ndarray:
     return building_index(m, grid) > 0
 
 
+def reachable_from(blocked: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
+    """bool [H, W]: free cells connected to ``cell`` by 4-neighbour moves (a subset of what A*
+    can reach, so every goal in it has a path)."""
+    from scipy.ndimage import label
+
+    lab, _ = label(~blocked)
+    return lab == lab[cell] if lab[cell] else np.zeros_like(blocked)
+
+
 def validate(s: Scenario, m: Map, grid: Grid | None = None) -> None:
     """Raise ``ScenarioError`` for a target inside a building or off the map, or a start with no
     free cell around it."""
@@ -80,6 +89,10 @@ def validate(s: Scenario, m: Map, grid: Grid | None = None) -> None:
             if win.all():
                 raise ScenarioError(f"scenario {s.seed}: the robot start ({x:.1f}, {y:.1f}) has no free cell "
                                     "around it; move it into the open")
+    start = grid.world_to_cell(*s.start)
+    if not blocked[start] and not reachable_from(blocked, start)[grid.world_to_cell(*s.target)]:
+        raise ScenarioError(f"scenario {s.seed}: the target cannot be reached from the robot start "
+                            "(an enclosed courtyard?); move one of them")
 
 
 def random_scenario(map_name: str, seed: int, n_cameras: int = 6, min_separation_m: float = 60.0) -> Scenario:
@@ -89,7 +102,13 @@ def random_scenario(map_name: str, seed: int, n_cameras: int = 6, min_separation
     grid = Grid.for_map(m, SIM_CELL_M)
     blocked = blocked_cells(m, grid)
     rng = np.random.default_rng(seed)
-    free = np.argwhere(~blocked)
+    from scipy.ndimage import label
+
+    lab, n = label(~blocked)
+    if n == 0:
+        raise ScenarioError(f"map {m.name!r} has no free space for a search")
+    biggest = 1 + int(np.argmax(np.bincount(lab.ravel())[1:]))
+    free = np.argwhere(lab == biggest)  # the open space, not enclosed courtyards
     if len(free) < 2:
         raise ScenarioError(f"map {m.name!r} has no free space for a search")
     t = free[rng.integers(len(free))]

@@ -1,0 +1,40 @@
+import numpy as np
+import pytest
+
+from chatsearch.sim.episode import MODES, World, run_episode
+from chatsearch.sim.scenario import random_scenario
+from chatsearch.world.regions import DEFAULT_MAP
+
+
+@pytest.fixture(scope="module")
+def world():
+    return World(random_scenario(DEFAULT_MAP, 2))
+
+
+@pytest.mark.parametrize("mode", ["robot-only", "uninformed"])
+def test_episode_finds_the_target(world, mode):
+    res = run_episode(world, mode, np.random.default_rng(0), step_limit=3000)
+    assert res.found and 0 < res.steps <= 3000 and res.mode == mode
+
+
+def test_truthful_human_helps(world):
+    """A (simulated) operator who says 'near the target' once beats searching blind."""
+    tr, tc = world.target_cell
+    X, Y = world.grid.centers()
+    tx, ty = world.scenario.target
+    near = 1.0 / (1.0 + np.exp((np.hypot(X - tx, Y - ty) - 15.0) / 3.0))
+
+    def speak(w, step, belief):
+        return [near] if step == 0 else []
+
+    blind = run_episode(world, "robot-only", np.random.default_rng(1), step_limit=3000)
+    told = run_episode(world, "human-robot", np.random.default_rng(1), speak=speak, step_limit=3000)
+    assert told.found and told.steps < blind.steps
+
+
+def test_step_limit_and_bad_mode(world):
+    res = run_episode(world, "robot-only", np.random.default_rng(0), step_limit=3)
+    assert not res.found and res.steps == 3
+    with pytest.raises(ValueError, match="unknown mode"):
+        run_episode(world, "telepathy", np.random.default_rng(0))
+    assert set(MODES) == {"human-robot", "robot-only", "human-only", "uninformed"}
