@@ -38,3 +38,20 @@ def test_step_limit_and_bad_mode(world):
     with pytest.raises(ValueError, match="unknown mode"):
         run_episode(world, "telepathy", np.random.default_rng(0))
     assert set(MODES) == {"human-robot", "robot-only", "human-only", "uninformed"}
+
+
+def test_operator_text_parses_and_helps(world):
+    from chatsearch.ground.expert import ExpertGrounder
+    from chatsearch.parse.rules import RuleParser
+    from chatsearch.sim.operator import SimulatedOperator, Speaker, render
+    from chatsearch.vocab import Observation
+
+    rng = np.random.default_rng(0)
+    texts = [render(Observation("bag", "in front of", "building 5", negated=k % 2 == 1), rng) for k in range(200)]
+    assert any("'s" in t for t in texts) and any(t.startswith(("there", "There")) for t in texts)
+    assert any(" was " in t for t in texts)
+    op = SimulatedOperator.sample(3, interval=25)
+    speaker = Speaker(op, RuleParser(), ExpertGrounder())
+    res = run_episode(world, "human-robot", np.random.default_rng(0), speak=speaker, step_limit=3000)
+    assert res.found and speaker.transcript  # the (simulated) operator said something
+    assert speaker.parse_errors <= len(speaker.transcript)

@@ -28,7 +28,7 @@ def test_cameras_see_cones_occluded_by_buildings():
     views = [c.view(grid, blocked) for c in s.cameras]
     assert all(v.any() for v in views)
     cone = Camera(100.0, 100.0, 0.0).view(grid, np.zeros_like(blocked))
-    assert cone.sum() == pytest.approx(np.pi * 40 ** 2 * 45 / 360, rel=0.1)  # a 45° sector of 40 m
+    assert cone.sum() == pytest.approx(np.pi * 60 ** 2 * 45 / 360, rel=0.1)  # a 45° sector of 60 m
     assert (Camera(100.0, 100.0, 0.0).view(grid, blocked) <= cone).all()
 
 

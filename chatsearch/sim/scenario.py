@@ -16,7 +16,7 @@ from chatsearch.world.regions import load_map
 from chatsearch.world.types import Grid, Map
 
 SIM_CELL_M = 1.0          # the robot moves one cell (1 m) per 1 s step
-CAMERA_RANGE_M = 40.0
+CAMERA_RANGE_M = 60.0
 CAMERA_FOV_DEG = 45.0
 
 

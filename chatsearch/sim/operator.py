@@ -1,0 +1,171 @@
+"""The **simulated** human operator: watches the security cameras and types what they show.
+
+One operator is one simulated annotator of the crowd population (``ground/crowd.py``), so it
+chooses relations the way that person would judge them. Every ``interval`` steps it looks at the
+feeds:
+
+- a camera sees the target: it describes the target relative to one of the three buildings
+  nearest to it, with a relation it would say holds there (its probability > 0.5, drawn in
+  proportion to p³);
+- no camera sees it: it picks a camera and says where the target is *not*: a (building,
+  relation) whose region (where it would say yes) lies at least 45 % inside that camera's view.
+
+The observation is then written as text with a mix of phrasings (83 % subject-predicate, 17 %
+existential, about 30 % passive), "is" contracted to "'s" about half the time, and a typo in
+about a third of sentences; the text goes through the real parser, so parse errors count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+from chatsearch.ground.crowd import Annotator, population, small_concave
+from chatsearch.ground.geometry import LandmarkFeatures
+from chatsearch.vocab import Observation
+
+SAY_RELATIONS = ("near", "next to", "by", "in front of", "behind", "across from", "north of", "south of",
+                 "east of", "west of", "at", "around")
+MIN_VIEW_FRACTION = 0.45  # a negative report needs this share of the relation's region in view
+PASSIVE_VERBS = ("left", "dropped", "spotted", "seen", "placed", "put")
+
+
+def _typo(word: str, rng) -> str:
+    if len(word) < 4:
+        return word
+    k = int(rng.integers(1, len(word) - 1))
+    kind = rng.integers(3)
+    if kind == 0:
+        return word[:k] + word[k + 1:]  # a dropped letter
+    if kind == 1:
+        return word[:k - 1] + word[k] + word[k - 1] + word[k + 1:]  # two letters swapped
+    return word[:k] + word[k] + word[k:]  # a doubled letter
+
+
+def render(obs: Observation, rng: np.random.Generator, p_typo: float = 0.325) -> str:
+    """One observation as an operator might type it."""
+    t, rel, lm, neg = obs.target, obs.relation, obs.landmark, obs.negated
+    u = rng.random()
+    if u < 0.17:  # existential
+        s = f"there is no {t} {rel} {lm}" if neg else f"there is a {t} {rel} {lm}"
+    elif u < 0.17 + 0.30:  # passive
+        verb = PASSIVE_VERBS[int(rng.integers(len(PASSIVE_VERBS)))]
+        s = f"the {t} was not {verb} {rel} {lm}" if neg else f"the {t} was {verb} {rel} {lm}"
+    else:
+        s = f"the {t} is not {rel} {lm}" if neg else f"the {t} is {rel} {lm}"
+        if neg and rng.random() < 0.3:
+            s = f"i do not see the {t} {rel} {lm}"
+    if rng.random() < 0.5:
+        s = s.replace(f"{t} is ", f"{t}'s ").replace("there is ", "there's ")
+    if rng.random() < p_typo:
+        words = s.split()
+        cand = [i for i, w in enumerate(words) if len(w) >= 4 and w.isalpha() and w not in (t,)]
+        if cand:
+            i = cand[int(rng.integers(len(cand)))]
+            words[i] = _typo(words[i], rng)
+            s = " ".join(words)
+    if rng.random() < 0.3:
+        s = s[0].upper() + s[1:]
+    return s
+
+
+class SimulatedOperator:
+    """Says one sentence every ``interval`` steps about what the cameras show."""
+
+    def __init__(self, annotator: Annotator, rng: np.random.Generator, interval: int = 30, target: str = "bag"):
+        self.a, self.rng, self.interval, self.target = annotator, rng, interval, target
+
+    @classmethod
+    def sample(cls, seed: int, **kw) -> "SimulatedOperator":
+        rng = np.random.default_rng([seed, 77])
+        pool = population()
+        return cls(pool[int(rng.integers(len(pool)))], rng, **kw)
+
+    def _p(self, world, b, x, y, rel):
+        sil = LandmarkFeatures(world.map, b, x, y)
+        hull = LandmarkFeatures(world.map, b, x, y, hull=True) if small_concave(b) else None
+        return self.a.probability(rel, sil, hull)
+
+    def observe(self, world, step: int) -> Observation | None:
+        """What the operator would report now, or None (silent this step / nothing to say)."""
+        if step % self.interval:
+            return None
+        tr, tc = world.target_cell
+        seeing = [k for k, v in enumerate(world.camera_views) if v[tr, tc]]
+        tx, ty = world.scenario.target
+        if seeing:
+            d = [shapely.distance(b.footprint, shapely.Point(tx, ty)) for b in world.map.buildings]
+            options, weights = [], []
+            for bi in np.argsort(d)[:3]:
+                b = world.map.buildings[int(bi)]
+                for rel in SAY_RELATIONS:
+                    p = float(self._p(world, b, np.array([tx]), np.array([ty]), rel)[0])
+                    if p > 0.5:
+                        options.append(Observation(self.target, rel, b.id))
+                        weights.append(p ** 3)
+            if not options:
+                return None
+            w = np.array(weights) / sum(weights)
+            return options[int(self.rng.choice(len(options), p=w))]
+        k = int(self.rng.integers(len(world.camera_views))) if world.camera_views else None
+        if k is None:
+            return None
+        view = world.camera_views[k] & world.reachable
+        if not view.any():
+            return None
+        rows, cols = np.nonzero(world.reachable)
+        keep = (rows % 2 == 0) & (cols % 2 == 0)  # every other cell: enough to judge overlap
+        rows, cols = rows[keep], cols[keep]
+        x, y = world.grid.cell_to_world(rows, cols)
+        in_view = view[rows, cols]
+        cam = world.scenario.cameras[k]
+        near = [b for b in world.map.buildings if b.footprint.distance(shapely.Point(cam.x, cam.y)) < cam.range_m]
+        best = None
+        for b in near:
+            for rel in SAY_RELATIONS:
+                p = self._p(world, b, x, y, rel)
+                yes = p > 0.5
+                if yes.sum() < 20:
+                    continue
+                frac = float((yes & in_view).sum() / yes.sum())
+                if frac >= MIN_VIEW_FRACTION and (best is None or frac > best[0]):
+                    best = (frac, Observation(self.target, rel, b.id, negated=True))
+        return best[1] if best else None
+
+
+class Speaker:
+    """Operator -> text -> parser -> grounder: the ``speak`` callback of ``run_episode``.
+    Keeps the transcript and counts sentences the parser got wrong or could not parse."""
+
+    def __init__(self, operator: SimulatedOperator, parser, grounder, epsilon_grid=None):
+        from chatsearch.parse.base import ParseContext
+
+        self.op, self.parser, self.grounder = operator, parser, grounder
+        self.ctx = None
+        self.transcript: list[str] = []
+        self.parse_errors = 0
+        self._ParseContext = ParseContext
+
+    def __call__(self, world, step, belief) -> list:
+        from chatsearch.errors import ChatsearchError
+        from chatsearch.ground.base import observation_likelihood
+
+        truth = self.op.observe(world, step)
+        if truth is None:
+            return []
+        if self.ctx is None:
+            self.ctx = self._ParseContext.from_map(world.map, (self.op.target,))
+        text = render(truth, self.op.rng)
+        self.transcript.append(text)
+        try:
+            parsed = self.parser.parse(text, self.ctx)
+        except ChatsearchError:
+            self.parse_errors += 1
+            return []
+        if parsed != [truth]:
+            self.parse_errors += 1
+        out = []
+        for o in parsed:
+            o = Observation(o.target, o.relation, self.ctx.canonical(o.landmark), o.negated)
+            out.append(observation_likelihood(self.grounder, o, world.map, world.grid))
+        return out
