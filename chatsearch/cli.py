@@ -383,6 +383,54 @@ def _parse_eval(args) -> int:
     return 0
 
 
+def _experiment(args) -> int:
+    import json as _json
+
+    import numpy as np
+
+    from chatsearch.sim.experiment import ExperimentConfig, run_experiment, success_curve, summarize
+
+    grounder = args.grounder
+    cfg = ExperimentConfig(scenarios=args.scenarios, modes=tuple(args.modes), step_limit=args.step_limit,
+                           parser=args.parser, grounder=grounder, epsilon=args.epsilon, seed=args.seed)
+    results = None
+    with _RichProgress() as prog:
+        for ev in run_experiment(cfg, workers=args.workers):
+            if ev["event"] == "scenario":
+                prog("scenarios", ev["done"], ev["total"])
+            else:
+                results = ev["results"]
+    summary = summarize(cfg, results)
+    limits = np.linspace(0, cfg.step_limit, 101)
+    curves = {m: (limits, success_curve(results, m, limits)) for m in cfg.modes}
+    if args.png:
+        from chatsearch.ui.figures import success_png
+
+        summary["png"] = str(success_png(curves, args.png, f"success rate vs step limit, {len(results)} "
+                                         "scenarios (simulated operator and world)"))
+    if args.json:
+        print(_json.dumps(summary))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    from chatsearch.ui.plot import line_plot
+
+    con = Console()
+    t = Table(title=f"steps to find the target, {len(results)} scenarios (SIMULATED operator), "
+                    f"limit {cfg.step_limit}")
+    for c in ("mode", "mean steps", "SD", "success", "sentences", "parse errors"):
+        t.add_column(c, justify="left" if c == "mode" else "right")
+    for m, v in summary["modes"].items():
+        t.add_row(m, f"{v['mean_steps']:.0f}", f"{v['sd_steps']:.0f}", f"{v['success_rate']:.0%}",
+                  str(v["sentences"]), str(v["parse_errors"]))
+    con.print(t)
+    con.print(line_plot(curves, width=min(70, con.width - 10), y_label="success rate", x_label="step limit"))
+    for k, v in summary["tests"].items():
+        con.print(f"{k.replace('_vs_', ' vs ')}: paired t p = {v['p']:.2g}, Wilcoxon p = {v['p_wilcoxon']:.2g}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="chatsearch", description="Tell a search robot, in plain language, where to look.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
@@ -410,6 +458,19 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("--parser", default="rules")
     pe.add_argument("--json", action="store_true")
     pe.set_defaults(func=_parse_eval)
+
+    ex = sub.add_parser("experiment", help="the collaborative search experiment (Table II)")
+    ex.add_argument("--scenarios", type=int, default=150)
+    ex.add_argument("--modes", nargs="+", default=["human-robot", "robot-only", "human-only", "uninformed"])
+    ex.add_argument("--workers", type=int, default=1)
+    ex.add_argument("--step-limit", type=int, default=10_000)
+    ex.add_argument("--parser", default="rules")
+    ex.add_argument("--grounder", default="expert")
+    ex.add_argument("--epsilon", type=float, default=0.05)
+    ex.add_argument("--seed", type=int, default=0)
+    ex.add_argument("--json", action="store_true")
+    ex.add_argument("--png", default=None, metavar="FILE")
+    ex.set_defaults(func=_experiment)
 
     def data_args(sp):
         sp.add_argument("--data-dir", default=None, help="data directory (default: the cache, keyed by the config)")

@@ -55,3 +55,30 @@ def test_operator_text_parses_and_helps(world):
     res = run_episode(world, "human-robot", np.random.default_rng(0), speak=speaker, step_limit=3000)
     assert res.found and speaker.transcript  # the (simulated) operator said something
     assert speaker.parse_errors <= len(speaker.transcript)
+
+
+def test_experiment_runs_caches_and_resumes(tmp_path):
+    from chatsearch.sim.experiment import ExperimentConfig, run_experiment, success_curve, summarize
+
+    cfg = ExperimentConfig(scenarios=2, modes=("robot-only", "uninformed"), step_limit=400)
+    events = list(run_experiment(cfg, root=tmp_path))
+    results = events[-1]["results"]
+    assert len(results) == 2 and len(list(tmp_path.glob("scenario-*.json"))) == 2
+    s = summarize(cfg, results)
+    assert set(s["modes"]) == {"robot-only", "uninformed"} and s["step_limit"] == 400
+    assert all(0 <= v["success_rate"] <= 1 for v in s["modes"].values())
+    again = list(run_experiment(cfg, root=tmp_path))
+    assert all(e.get("cached") for e in again if e["event"] == "scenario")
+    assert again[-1]["results"] == results
+    curve = success_curve(results, "robot-only", np.array([0, 400]))
+    assert curve[0] == 0 and curve[1] == s["modes"]["robot-only"]["success_rate"]
+
+
+def test_experiment_bad_config():
+    from chatsearch.errors import ChatsearchError
+    from chatsearch.sim.experiment import ExperimentConfig
+
+    with pytest.raises(ChatsearchError, match="at least 1 scenario"):
+        ExperimentConfig(scenarios=0)
+    with pytest.raises(ChatsearchError, match="unknown mode"):
+        ExperimentConfig(modes=("telepathy",))

@@ -107,3 +107,22 @@ def grid_panel_png(m: Map, grid: Grid, rows: list[tuple[str, list[tuple[str, np.
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def success_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Path, title: str) -> Path:
+    """Success rate vs step limit, one line per mode (the paper's figure)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    for mode, (x, y) in curves.items():
+        ax.plot(x, y, label=mode)
+    ax.set_xlabel("step limit")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path

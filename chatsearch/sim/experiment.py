@@ -1,0 +1,145 @@
+"""The collaborative target-search experiment (the paper's Table II and success-rate figure):
+scenarios over the bundled regions, each run in every mode; results cached per scenario so an
+interrupted run resumes; a process pool across scenarios."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from itertools import combinations
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+from scipy import stats
+
+from chatsearch.errors import ChatsearchError
+from chatsearch.paths import cache_dir
+from chatsearch.sim.episode import MODES, STEP_LIMIT, World, run_episode
+from chatsearch.sim.scenario import random_scenario
+from chatsearch.world.regions import list_regions
+
+EXPERIMENT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    scenarios: int = 150
+    modes: tuple[str, ...] = MODES
+    step_limit: int = STEP_LIMIT
+    parser: str = "rules"
+    grounder: str = "expert"
+    epsilon: float = 0.05
+    interval: int = 30
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.scenarios < 1:
+            raise ChatsearchError(f"--scenarios {self.scenarios}: give at least 1 scenario")
+        bad = [m for m in self.modes if m not in MODES]
+        if bad:
+            raise ChatsearchError(f"unknown mode(s) {', '.join(bad)}; use: {', '.join(MODES)}")
+
+    def digest(self) -> str:
+        d = {k: v for k, v in asdict(self).items() if k != "scenarios"}
+        return hashlib.sha256(json.dumps({**d, "v": EXPERIMENT_VERSION}, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def scenario_list(cfg: ExperimentConfig):
+    regions = list_regions()
+    return [random_scenario(regions[k % len(regions)], cfg.seed * 100_000 + k) for k in range(cfg.scenarios)]
+
+
+def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
+    """Every mode of scenario ``index``: {"scenario", "map", mode: {"steps", "found", ...}}."""
+    from chatsearch.ground.base import get_grounder
+    from chatsearch.parse.base import get_parser
+    from chatsearch.sim.operator import SimulatedOperator, Speaker
+
+    regions = list_regions()
+    scen = random_scenario(regions[index % len(regions)], cfg.seed * 100_000 + index)
+    world = World(scen)
+    out = {"scenario": index, "map": scen.map_name}
+    parser = grounder = None
+    for mi, mode in enumerate(cfg.modes):
+        speaker = None
+        if mode in ("human-robot", "human-only"):
+            parser = parser or get_parser(cfg.parser)
+            grounder = grounder or get_grounder(cfg.grounder)
+            speaker = Speaker(SimulatedOperator.sample(scen.seed, interval=cfg.interval), parser, grounder)
+        res = run_episode(world, mode, np.random.default_rng([scen.seed, mi]), speak=speaker,
+                          step_limit=cfg.step_limit, epsilon=cfg.epsilon)
+        out[mode] = {"steps": res.steps, "found": res.found,
+                     "sentences": len(speaker.transcript) if speaker else 0,
+                     "parse_errors": speaker.parse_errors if speaker else 0}
+    return out
+
+
+def run_experiment(cfg: ExperimentConfig, workers: int = 1, root: Path | None = None) -> Iterator[dict]:
+    """Yields ``{"event": "scenario", "done", "total", "result"}`` as scenarios finish (cached
+    ones first), then ``{"event": "done", "results": [...]}``."""
+    root = Path(root) if root else cache_dir() / f"experiment-{cfg.digest()}"
+    root.mkdir(parents=True, exist_ok=True)
+    results: dict[int, dict] = {}
+    todo = []
+    for k in range(cfg.scenarios):
+        f = root / f"scenario-{k:05d}.json"
+        if f.exists():
+            try:
+                results[k] = json.loads(f.read_text())
+                yield {"event": "scenario", "done": len(results), "total": cfg.scenarios, "result": results[k],
+                       "cached": True}
+                continue
+            except json.JSONDecodeError:
+                pass  # a half-written file from an interrupted run: redo it
+        todo.append(k)
+
+    def keep(k, r):
+        results[k] = r
+        tmp = root / f"scenario-{k:05d}.json.tmp"
+        tmp.write_text(json.dumps(r))
+        tmp.replace(root / f"scenario-{k:05d}.json")
+
+    if workers <= 1:
+        for k in todo:
+            keep(k, run_scenario(cfg, k))
+            yield {"event": "scenario", "done": len(results), "total": cfg.scenarios, "result": results[k]}
+    else:
+        with ProcessPoolExecutor(workers) as pool:
+            futs = {pool.submit(run_scenario, cfg, k): k for k in todo}
+            for f in as_completed(futs):
+                keep(futs[f], f.result())
+                yield {"event": "scenario", "done": len(results), "total": cfg.scenarios,
+                       "result": results[futs[f]]}
+    yield {"event": "done", "results": [results[k] for k in sorted(results)]}
+
+
+def summarize(cfg: ExperimentConfig, results: list[dict]) -> dict:
+    """Table II (mean and SD of steps; an unfound target counts the step limit), success rates,
+    and paired t / Wilcoxon tests between modes on the same scenarios."""
+    modes = {}
+    steps = {m: np.array([r[m]["steps"] for r in results], float) for m in cfg.modes}
+    for m in cfg.modes:
+        found = np.array([r[m]["found"] for r in results])
+        modes[m] = {"mean_steps": float(steps[m].mean()), "sd_steps": float(steps[m].std(ddof=1)) if len(results) > 1 else 0.0,
+                    "success_rate": float(found.mean()),
+                    "sentences": int(sum(r[m]["sentences"] for r in results)),
+                    "parse_errors": int(sum(r[m]["parse_errors"] for r in results))}
+    tests = {}
+    if len(results) > 1:
+        for a, b in combinations(cfg.modes, 2):
+            d = steps[a] - steps[b]
+            t = stats.ttest_rel(steps[a], steps[b]) if d.any() else None
+            w = stats.wilcoxon(steps[a], steps[b]) if d.any() else None
+            tests[f"{a}_vs_{b}"] = {"p": float(t.pvalue) if t else 1.0, "p_wilcoxon": float(w.pvalue) if w else 1.0}
+    return {"scenarios": len(results), "step_limit": cfg.step_limit, "modes": modes, "tests": tests,
+            "parser": cfg.parser, "grounder": cfg.grounder, "epsilon": cfg.epsilon,
+            "note": "simulated operator and simulated search world"}
+
+
+def success_curve(results: list[dict], mode: str, limits: np.ndarray) -> np.ndarray:
+    """Fraction of scenarios whose target was found within each step limit."""
+    s = np.array([r[mode]["steps"] if r[mode]["found"] else np.inf for r in results])
+    return np.array([(s <= L).mean() for L in limits])
