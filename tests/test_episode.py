@@ -82,3 +82,19 @@ def test_experiment_bad_config():
         ExperimentConfig(scenarios=0)
     with pytest.raises(ChatsearchError, match="unknown mode"):
         ExperimentConfig(modes=("telepathy",))
+
+
+def test_experiment_cli(tmp_path, monkeypatch, capsys):
+    import json
+
+    from chatsearch.cli import main
+
+    monkeypatch.setenv("CHATSEARCH_CACHE", str(tmp_path))
+    png = tmp_path / "success.png"
+    assert main(["experiment", "--scenarios", "2", "--step-limit", "60", "--modes", "robot-only", "uninformed",
+                 "--json", "--png", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["scenarios"] == 2 and out["step_limit"] == 60 and set(out["modes"]) == {"robot-only", "uninformed"}
+    assert {"mean_steps", "sd_steps", "success_rate"} <= set(out["modes"]["robot-only"]) and png.exists()
+    assert main(["experiment", "--scenarios", "0"]) == 2
+    assert "at least 1 scenario" in capsys.readouterr().err
