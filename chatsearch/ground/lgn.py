@@ -18,8 +18,10 @@ Parts (assembled by ``build_lgn`` from pieces passed in):
 - **pooler**: torchvision ``roi_align`` of a square box around each query on every level
   (box side ``ROI_BOXES_M[l]`` metres), 2 x 2 bins (the average pooling of the paper's 4 x 4
   ROI output in one step), flattened -> ``[N, L * C * 4]``.
-- **map encoder**: dense layers over the pooled features and the query's offset from the
-  landmark centroid (metres / 100) -> ``[N, E]``.
+- **map encoder**: dense layers over the pooled features, a query-independent *landmark
+  context* (4 x 4 roi_align bins of a 96 m box around the landmark on the coarsest level: where
+  its streets and entrances are) and the query's offset from the landmark centroid
+  (metres / 100) -> ``[N, E]``.
 - **relation encoder**: one-hot relation ``[N, 14]`` -> dense -> ``[N, R]``.
 - **interaction head**: the two embeddings concatenated -> dense -> sigmoid ``[N]``.
 
@@ -51,6 +53,8 @@ class LGNConfig:
     widths: tuple[int, ...] = (16, 32, 48, 64)   # FP-LGN conv stages
     fpn_channels: int = 24
     roi_boxes_m: tuple[float, ...] = (6.0, 16.0, 48.0, 128.0)
+    context_box_m: float = 96.0       # a query-independent box around the landmark (0: none)
+    context_bins: int = 4
     map_embed: int = 128
     rel_embed: int = 32
     head_hidden: int = 128
@@ -157,12 +161,29 @@ class LGN(nn.Module):
         """[B, 4, S, S] -> pyramid (cacheable per map and landmark)."""
         return self.backbone(maps)
 
-    def map_embedding(self, feats, batch_idx: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    def context(self, feats) -> torch.Tensor | None:
+        """Query-independent landmark context: ``context_bins`` x ``context_bins`` roi_align bins
+        of a ``context_box_m`` box at the window centre (the landmark) on the coarsest level, so
+        the head knows where the landmark's streets and entrances are. [B, C * bins^2]."""
+        if not self.cfg.context_box_m:
+            return None
+        level = list(feats.values())[-1]
+        B = level.shape[0]
+        c, h = self.cfg.window_px / 2.0, self.cfg.context_box_m / self.cfg.cell_m / 2.0
+        boxes = torch.tensor([[float(b), c - h, c - h, c + h, c + h] for b in range(B)], dtype=level.dtype)
+        return roi_align(level, boxes, output_size=self.cfg.context_bins,
+                         spatial_scale=1.0 / self.pooler.strides[-1], sampling_ratio=2, aligned=True).flatten(1)
+
+    def map_embedding(self, feats, batch_idx: torch.Tensor, q: torch.Tensor, context=None) -> torch.Tensor:
         """Relation-independent per-query pre-activation of the head's first layer, [N, H]."""
         pooled = self.pooler(feats, batch_idx, q)
         centre = self.cfg.window_px / 2.0
         offset = (q - centre) * (self.cfg.cell_m / 100.0)  # metres / 100 from the landmark centroid
-        return self.head_map(self.map_encoder(torch.cat([pooled, offset], dim=1)))
+        parts = [pooled, offset]
+        ctx = self.context(feats) if context is None else context
+        if ctx is not None:
+            parts.insert(1, ctx[batch_idx.long()])
+        return self.head_map(self.map_encoder(torch.cat(parts, dim=1)))
 
     def head(self, map_pre: torch.Tensor, relation: torch.Tensor) -> torch.Tensor:
         """map_pre [N, H], relation [N] (index into RELATIONS) -> logits [N]."""
@@ -185,6 +206,8 @@ def build_lgn(cfg: LGNConfig = LGNConfig()) -> LGN:
         raise ValueError(f"unknown architecture {cfg.arch!r}; use fplgn or clgn")
     pooler = RoIPooler(backbone.strides, cfg.roi_boxes_m, cfg.cell_m, cfg.sampling_ratio)
     n_in = len(pooler.pairs()) * backbone.channels * 4 + 2
+    if cfg.context_box_m:
+        n_in += backbone.channels * cfg.context_bins ** 2
     map_encoder = nn.Sequential(nn.Linear(n_in, 256), nn.ReLU(inplace=True), nn.Linear(256, cfg.map_embed),
                                 nn.ReLU(inplace=True))
     rel_encoder = nn.Sequential(nn.Linear(len(RELATIONS), cfg.rel_embed), nn.ReLU(inplace=True),
