@@ -40,6 +40,7 @@ def save_weights(net: LGN, path: Path, meta: dict, half: bool = False) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     save_file(state, str(tmp), metadata=md)
+    tmp.chmod(0o644)
     tmp.replace(path)
     return path
 
@@ -139,7 +140,11 @@ def _fplgn(path: str | None = None, **_):
 @register("fplgn_stage3only")
 def _fplgn_s3(path: str | None = None, **_):
     """The ablation: FP-LGN trained on stage 3 alone (no curriculum)."""
-    g = LGNGrounder.load("fplgn", path or models_dir() / "fplgn_stage3only.safetensors")
+    try:
+        g = LGNGrounder.load("fplgn", path or models_dir() / "fplgn_stage3only.safetensors")
+    except GrounderUnavailable as e:
+        raise GrounderUnavailable(str(e).replace("`chatsearch train --arch fplgn`", "`chatsearch train --arch fplgn "
+                                                 "--stage 3 --name fplgn_stage3only`")) from None
     g.name = "fplgn_stage3only"
     return g
 
