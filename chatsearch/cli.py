@@ -242,7 +242,7 @@ def _evaluate(args) -> int:
     with _RichProgress() as prog:
         ev = evaluate(models, crowd, missing, progress=prog)
         ref = None
-        if not args.crowd:  # the simulator's own semantics: the floor for any model on this data
+        if args.reference and not args.crowd:  # the simulator's own semantics: the floor on this data
             from chatsearch.ground.crowd import CrowdOracle, population
             from chatsearch.ground.data import DataConfig
 
@@ -514,6 +514,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", action="store_true", help="one JSON object on stdout")
     e.add_argument("--png", default=None, metavar="DIR", help="write NLL histograms to DIR")
     e.add_argument("--crowd", default=None, help="evaluate on this crowd CSV (e.g. a real study)")
+    e.add_argument("--reference", action="store_true",
+                   help="also score the simulator's own mean semantics (the floor on simulated data)")
     data_args(e)
     e.set_defaults(func=_evaluate)
     return p

@@ -167,3 +167,16 @@ def test_build_data_small_and_cached(tmp_path):
     stamp = paths.stage1.stat().st_mtime_ns
     assert build_data(cfg, root=tmp_path / "d").stage1.stat().st_mtime_ns == stamp  # reused
     assert "simulated" in paths.meta.read_text()
+
+
+def test_crowd_oracle_is_the_floor():
+    from chatsearch.ground.chance import ChanceGrounder
+    from chatsearch.ground.crowd import CrowdOracle
+    from chatsearch.ground.evaluate import evaluate
+
+    train, _ = crowd_split()
+    c = simulate_crowd(train[:1], per_relation=30, seed=4)
+    ev = evaluate({"oracle": CrowdOracle(), "defaults": ExpertGrounder(), "chance": ChanceGrounder()}, c)
+    m = ev.summary()["models"]
+    assert m["oracle"]["mean_nll"] < m["chance"]["mean_nll"]
+    assert m["oracle"]["mean_nll"] < m["defaults"]["mean_nll"] + 0.05
