@@ -40,6 +40,7 @@ test: install
 
 bench: install
 	$(BIN)/python benchmarks/bench_world.py
+	$(BIN)/python benchmarks/bench_ground.py
 
 clean-venv:
 	rm -rf $(VENV)

@@ -537,6 +537,10 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as e:  # e.g. a --png path in a folder that does not exist
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"chatsearch: {where}{e.strerror or e}; check the path and its permissions", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -95,3 +95,10 @@ def test_malformed_crowd_csv_names_row(tmp_path, capsys):
     p.write_text("region,landmark,x,y,relation,worker,label\nhelsinki-paasivuorenkatu,building 1,1,1,near,w,7\n")
     assert main(["evaluate", "--crowd", str(p)]) == 2
     assert "row 2: label must be 0 or 1" in capsys.readouterr().err
+
+
+def test_unwritable_png_is_one_line(capsys, tmp_path):
+    assert main(["ground", "--landmark", "building 1", "--relation", "near", "--cell", "5",
+                 "--png", str(tmp_path / "missing-dir" / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert "No such file or directory" in err and len(err.strip().splitlines()) == 1
