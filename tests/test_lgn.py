@@ -154,3 +154,19 @@ def test_cli_reports_weight_problems(tmp_path, monkeypatch, capsys):
     assert main(["ground", "--map", str(tmp_path / "tiny.geojson"), "--landmark", "building 1", "--relation", "near",
                  "--grounder", "fplgn"]) == 2
     assert "too small for fplgn" in capsys.readouterr().err
+
+
+def test_shipped_fplgn_weights_ground_a_real_map():
+    """The real thing: the shipped FP-LGN on a bundled region."""
+    from chatsearch.paths import models_dir
+
+    g = LGNGrounder.load("fplgn", models_dir() / "fplgn.safetensors")
+    assert g.meta["stages"] == [1, 2, 3] and g.meta["data_digest"]
+    m = load_map()
+    grid = Grid.for_map(m, 4.0)
+    near = g.likelihood(Observation("bag", "near", "building 3"), m, grid)
+    far = g.likelihood(Observation("bag", "far from", "building 3"), m, grid)
+    assert near.shape == grid.shape and 0 < near.min() and near.max() < 1
+    c = m.building("building 3").footprint.centroid
+    r, col = grid.world_to_cell(c.x + 15, c.y)
+    assert near[r, col] > far[r, col]  # 15 m from the building: near, not far
