@@ -27,7 +27,7 @@ import numpy as np
 import shapely
 
 from chatsearch.ground.geometry import LandmarkFeatures, others_union
-from chatsearch.ground.semantics import SPECS, field
+from chatsearch.ground.semantics import LENGTH_PARAMS, SOFT_PARAMS, SPECS, field
 from chatsearch.vocab import RELATIONS
 from chatsearch.world.types import Building, Map
 
@@ -49,9 +49,6 @@ assert set(CROWD_BASE) == set(RELATIONS)
 
 COMPETING = ("at", "by", "next to", "near", "around")
 CONTEXT_SCALED = COMPETING + ("far from",)
-#: indices of length-like and softness parameters per family
-_LENGTHS = {"distance": (0, 1), "far": (0, 1), "inside": (), "directional": (1, 2)}
-_SOFT = {"distance": (2,), "far": (2,), "inside": (1,), "directional": (4,)}
 
 
 def context_scale(m: Map, b: Building) -> float:
@@ -106,9 +103,9 @@ def population(n: int = 56, seed: int = 0) -> list[Annotator]:
             p = np.array(CROWD_BASE[r], dtype=float)
             fam = SPECS[r].family
             scale = float(np.exp(rng.normal(0.0, 0.25)))
-            for i in _LENGTHS[fam]:
+            for i in LENGTH_PARAMS[fam]:
                 p[i] *= scale
-            for i in _SOFT[fam]:
+            for i in SOFT_PARAMS[fam]:
                 p[i] *= sharp
             if fam == "directional":
                 p[3] *= float(np.exp(rng.normal(0.0, 0.2)))  # cone spread

@@ -28,7 +28,7 @@ import shapely.affinity
 from chatsearch.errors import ChatsearchError, UnknownLandmark
 from chatsearch.ground.crowd import Annotator, population, small_concave
 from chatsearch.ground.geometry import LandmarkFeatures, others_union
-from chatsearch.ground.semantics import SPECS, default_params, field
+from chatsearch.ground.semantics import LENGTH_PARAMS, SOFT_PARAMS, SPECS, default_params, field
 from chatsearch.paths import cache_dir
 from chatsearch.vocab import RELATIONS
 from chatsearch.world.procedural import procedural_map
@@ -273,11 +273,9 @@ def _jittered(params: dict, rng) -> dict:
         p = np.array(p, float)
         fam = SPECS[r].family
         scale, sharp = math.exp(rng.normal(0, 0.2)), math.exp(rng.normal(0, 0.3))
-        idx_len = {"distance": (0, 1), "far": (0, 1), "inside": (), "directional": (1, 2)}[fam]
-        idx_soft = {"distance": (2,), "far": (2,), "inside": (1,), "directional": (4,)}[fam]
-        for i in idx_len:
+        for i in LENGTH_PARAMS[fam]:
             p[i] *= scale
-        for i in idx_soft:
+        for i in SOFT_PARAMS[fam]:
             p[i] *= sharp
         out[r] = p
     return out

@@ -59,6 +59,11 @@ SPECS: dict[str, Spec] = {
 }
 assert set(SPECS) == set(RELATIONS)
 
+#: per family, the indices of the length-like parameters and of the softness parameters (for
+#: the semantic jitter of the simulated crowd and of curriculum stage 2)
+LENGTH_PARAMS = {"distance": (0, 1), "far": (0, 1), "inside": (), "directional": (1, 2)}
+SOFT_PARAMS = {"distance": (2,), "far": (2,), "inside": (1,), "directional": (4,)}
+
 
 def default_params() -> dict[str, np.ndarray]:
     return {r: np.array(SPECS[r].default, dtype=float) for r in RELATIONS}
