@@ -146,3 +146,22 @@ def test_visibility_range_fov_and_occlusion():
     assert cone[2, 6] and not cone[4, 2] and not cone[2, 0]
     short = visibility(grid, eye, 2.0)
     assert short[2, 2] and not short[2, 5]
+
+
+def test_ray_table_equals_visibility():
+    from chatsearch.fusion.detector import RayTable
+    from chatsearch.world.regions import load_map
+
+    m = load_map()
+    grid = Grid.for_map(m, 1.0)
+    blocked = building_index(m, grid) > 0
+    table = RayTable(1.0, 25.0)
+    rng = np.random.default_rng(0)
+    diff = total = 0
+    for _ in range(20):
+        r, c = int(rng.integers(200)), int(rng.integers(200))
+        a = table.view(blocked, r, c)
+        b = visibility(grid, grid.cell_to_world(r, c), 25.0, blocked)
+        diff += int((a != b).sum())
+        total += int(b.sum())
+    assert total > 0 and diff <= 0.002 * total  # the same rays; a sample may land on a cell edge

@@ -77,3 +77,37 @@ class Detector:
     def read(self, target_visible: bool, rng: np.random.Generator) -> bool:
         """Simulate one reading: detected with prob TPR if the target is seen, else 1 - TNR."""
         return bool(rng.random() < (self.tpr if target_visible else 1.0 - self.tnr))
+
+
+class RayTable:
+    """``visibility`` for an observer standing on a cell centre, precomputed: the cells each ray
+    of a ``range_m`` disc passes through are the same relative offsets from every cell centre,
+    so a view is one gather from the blocked mask instead of a ray march per call."""
+
+    def __init__(self, cell: float, range_m: float):
+        n = int(math.ceil(range_m / cell))
+        g = Grid((-(n + 0.5) * cell, -(n + 0.5) * cell), cell, (2 * n + 1, 2 * n + 1))
+        X, Y = g.centers()
+        inside = X * X + Y * Y <= range_m * range_m
+        self.dr, self.dc = (v - n for v in np.nonzero(inside))
+        k = max(2, int(math.ceil(range_m / (cell / 2.0))))
+        t = np.linspace(0.0, 1.0, k, endpoint=False)[1:, None]
+        px, py = t * X[inside][None, :], t * Y[inside][None, :]
+        r, c = g.world_to_cell(px, py)
+        self.sr, self.sc = r - n, c - n
+        self.own = (self.sr == self.dr[None, :]) & (self.sc == self.dc[None, :])
+        self.n = n
+
+    def view(self, blocked: np.ndarray, r0: int, c0: int) -> np.ndarray:
+        """bool [H, W]: what an observer on cell (r0, c0) sees (equal to ``visibility`` from
+        that cell's centre with ``blocked``)."""
+        H, W = blocked.shape
+        n = self.n
+        pad = np.pad(blocked, n, constant_values=False)
+        hit = pad[self.sr + r0 + n, self.sc + c0 + n] & ~self.own
+        clear = ~hit.any(axis=0)
+        rr, cc = self.dr + r0, self.dc + c0
+        ok = clear & (rr >= 0) & (rr < H) & (cc >= 0) & (cc < W)
+        out = np.zeros((H, W), bool)
+        out[rr[ok], cc[ok]] = True
+        return out

@@ -19,7 +19,7 @@ from typing import Callable
 import numpy as np
 
 from chatsearch.fusion.belief import Belief, ZeroEvidence
-from chatsearch.fusion.detector import Detector
+from chatsearch.fusion.detector import Detector, RayTable
 from chatsearch.sim.planner import astar
 from chatsearch.sim.scenario import SIM_CELL_M, Scenario, blocked_cells, reachable_from, validate
 from chatsearch.world.regions import load_map
@@ -56,12 +56,11 @@ class World:
         self.target_cell = self.grid.world_to_cell(*scenario.target)
         self.camera_views = [c.view(self.grid, self.blocked) for c in scenario.cameras]
         self.reachable = reachable_from(self.blocked, self.start_cell())
+        self.rays = RayTable(self.grid.cell, detector.range_m)
 
     def view(self, cell: tuple[int, int]) -> np.ndarray:
         """What the robot's camera covers from ``cell`` (occlusion always applies to success)."""
-        from chatsearch.fusion.detector import visibility
-
-        return visibility(self.grid, self.grid.cell_to_world(*cell), self.detector.range_m, self.blocked)
+        return self.rays.view(self.blocked, *cell)
 
     def start_cell(self) -> tuple[int, int]:
         r, c = self.grid.world_to_cell(*self.scenario.start)

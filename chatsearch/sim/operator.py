@@ -74,6 +74,7 @@ class SimulatedOperator:
 
     def __init__(self, annotator: Annotator, rng: np.random.Generator, interval: int = 30, target: str = "bag"):
         self.a, self.rng, self.interval, self.target = annotator, rng, interval, target
+        self._yes: dict = {}
 
     @classmethod
     def sample(cls, seed: int, **kw) -> "SimulatedOperator":
@@ -123,8 +124,10 @@ class SimulatedOperator:
         best = None
         for b in near:
             for rel in SAY_RELATIONS:
-                p = self._p(world, b, x, y, rel)
-                yes = p > 0.5
+                key = (id(world), b.id, rel)  # where this operator would say yes: fixed per map
+                if key not in self._yes:
+                    self._yes[key] = self._p(world, b, x, y, rel) > 0.5
+                yes = self._yes[key]
                 if yes.sum() < 20:
                     continue
                 frac = float((yes & in_view).sum() / yes.sum())
