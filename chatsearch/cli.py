@@ -244,8 +244,6 @@ def _evaluate(args) -> int:
         ref = None
         if args.reference and not args.crowd:  # the simulator's own semantics: the floor on this data
             from chatsearch.ground.crowd import CrowdOracle, population
-            from chatsearch.ground.data import DataConfig
-
             cfg = _data_config(args)
             ref = evaluate({"crowd-oracle": CrowdOracle(population(cfg.annotators, seed=cfg.seed))}, crowd)
     summary = ev.summary()

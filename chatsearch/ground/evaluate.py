@@ -75,7 +75,6 @@ def fit_expert(crowd: CrowdData, maps: Callable[[str], Map] = load_region, resta
     """Maximum-likelihood expert parameters for every relation on ``crowd``; also returns the
     training NLL per relation."""
     groups: dict[str, list] = {r: [] for r in RELATIONS}
-    feats: dict[tuple, LandmarkFeatures] = {}
     for (region, landmark, rel), idx in crowd.groups():
         m = maps(region)
         f = LandmarkFeatures(m, m.building(landmark), crowd.x[idx], crowd.y[idx])

@@ -32,7 +32,7 @@ relation-independent half per (map, landmark, grid): identical maths, a fraction
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import torch
 from torch import nn

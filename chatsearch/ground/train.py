@@ -10,10 +10,8 @@ dihedral augmentation (flip + quarter turns, compass relations relabelled) each 
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Iterator
 
 import numpy as np

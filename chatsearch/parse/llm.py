@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import json
 import re
-from functools import lru_cache
 from pathlib import Path
 
 from rapidfuzz import fuzz, process
 
-from chatsearch.errors import ChatsearchError, UnknownLandmark
+from chatsearch.errors import UnknownLandmark
 from chatsearch.parse.base import ParseContext, check_length, register
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.normalize import normalize

@@ -140,7 +140,7 @@ class Speaker:
     """Operator -> text -> parser -> grounder: the ``speak`` callback of ``run_episode``.
     Keeps the transcript and counts sentences the parser got wrong or could not parse."""
 
-    def __init__(self, operator: SimulatedOperator, parser, grounder, epsilon_grid=None):
+    def __init__(self, operator: SimulatedOperator, parser, grounder):
         from chatsearch.parse.base import ParseContext
 
         self.op, self.parser, self.grounder = operator, parser, grounder

@@ -4,7 +4,7 @@ security cameras, all drawn from a seed; plus the checks that reject impossible 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
