@@ -10,7 +10,8 @@ from chatsearch.ground.base import GrounderUnavailable, get_grounder
 from chatsearch.ground.data import DataConfig, build_data
 from chatsearch.ground.fplgn import LGNGrounder, MapTooSmall, load_weights, save_weights
 from chatsearch.ground.lgn import LGNConfig, build_lgn
-from chatsearch.ground.train import TrainConfig, StageConfig, landmark_window, to_window_px, train
+from chatsearch.ground.train import StageConfig, TrainConfig, train
+from chatsearch.ground.window import landmark_window, to_window_px
 from chatsearch.vocab import Observation
 from chatsearch.world.ascii import parse_ascii_map
 from chatsearch.world.regions import load_map

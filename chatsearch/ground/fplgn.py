@@ -16,7 +16,7 @@ import torch
 from chatsearch.errors import ChatsearchError
 from chatsearch.ground.base import GrounderUnavailable, clip, register
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
-from chatsearch.ground.train import landmark_window, lgn_input, to_window_px
+from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
 from chatsearch.paths import models_dir
 from chatsearch.vocab import RELATIONS, Observation
 from chatsearch.world.types import Grid, Map
