@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from chatsearch.sim.scenario import (Camera, Scenario, ScenarioError, blocked_cells, load_scenarios,
-                                     random_scenario, validate)
+                                     random_scenario, validate, N_CAMERAS)
 from chatsearch.world.regions import DEFAULT_MAP, load_map
 from chatsearch.world.types import Grid
 
@@ -17,7 +17,23 @@ def test_random_scenarios_are_valid_and_seeded():
         s = random_scenario(DEFAULT_MAP, seed)
         validate(s, m)
         assert np.hypot(s.target[0] - s.start[0], s.target[1] - s.start[1]) >= 60.0
-        assert len(s.cameras) == 6
+        assert len(s.cameras) == N_CAMERAS
+    assert len(random_scenario(DEFAULT_MAP, 0, n_cameras=3).cameras) == 3
+
+
+def test_cameras_hang_on_walls_and_look_away_from_them():
+    m = load_map(DEFAULT_MAP)
+    grid = Grid.for_map(m, 1.0)
+    blocked = blocked_cells(m, grid)
+    for cam in random_scenario(DEFAULT_MAP, 5).cameras:
+        r, c = grid.world_to_cell(cam.x, cam.y)
+        assert not blocked[r, c] and blocked[r - 1:r + 2, c - 1:c + 2].any()  # a free cell on a wall
+        assert -180.0 <= cam.heading_deg < 180.0
+        # it looks away from the wall it hangs on (+- 60°): the wall lies at least 120° off its heading
+        r0, c0 = max(0, r - 3), max(0, c - 3)
+        br, bc = np.nonzero(blocked[r0:r + 4, c0:c + 4])
+        to_wall = np.degrees(np.arctan2((br + r0 - r).mean(), (bc + c0 - c).mean()))
+        assert abs((cam.heading_deg - to_wall + 180.0) % 360.0 - 180.0) >= 119.0
 
 
 def test_cameras_see_cones_occluded_by_buildings():
@@ -27,8 +43,9 @@ def test_cameras_see_cones_occluded_by_buildings():
     s = random_scenario(DEFAULT_MAP, 1)
     views = [c.view(grid, blocked) for c in s.cameras]
     assert all(v.any() for v in views)
-    cone = Camera(100.0, 100.0, 0.0).view(grid, np.zeros_like(blocked))
+    cone = Camera(100.0, 100.0, 0.0, range_m=60.0).view(grid, np.zeros_like(blocked))
     assert cone.sum() == pytest.approx(np.pi * 60 ** 2 * 45 / 360, rel=0.1)  # a 45° sector of 60 m
+    cone = Camera(100.0, 100.0, 0.0).view(grid, np.zeros_like(blocked))
     assert (Camera(100.0, 100.0, 0.0).view(grid, blocked) <= cone).all()
 
 

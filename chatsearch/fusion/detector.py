@@ -97,15 +97,28 @@ class RayTable:
         self.sr, self.sc = r - n, c - n
         self.own = (self.sr == self.dr[None, :]) & (self.sc == self.dc[None, :])
         self.n = n
+        # the same test as a sparse matrix: crossings[j] = number of blocked cells ray j passes
+        # (its own target cell excluded), = rays @ window of the blocked mask, flattened
+        side = 2 * n + 1
+        j = np.broadcast_to(np.arange(self.sr.shape[1]), self.sr.shape)[~self.own]
+        w = ((self.sr + n) * side + (self.sc + n))[~self.own]
+        from scipy.sparse import csr_matrix
+
+        rays = csr_matrix((np.ones(len(j), np.float32), (j, w)), shape=(self.sr.shape[1], side * side))
+        rays.sum_duplicates()
+        rays.data[:] = 1.0
+        self.rays = rays
 
     def view(self, blocked: np.ndarray, r0: int, c0: int) -> np.ndarray:
         """bool [H, W]: what an observer on cell (r0, c0) sees (equal to ``visibility`` from
         that cell's centre with ``blocked``)."""
         H, W = blocked.shape
         n = self.n
-        pad = np.pad(blocked, n, constant_values=False)
-        hit = pad[self.sr + r0 + n, self.sc + c0 + n] & ~self.own
-        clear = ~hit.any(axis=0)
+        if getattr(self, "_pad_of", None) is not blocked:  # the same mask every step: pad once
+            self._pad, self._pad_of = np.pad(blocked, n, constant_values=False), blocked
+        pad = self._pad
+        window = pad[r0:r0 + 2 * n + 1, c0:c0 + 2 * n + 1].ravel().astype(np.float32)
+        clear = (self.rays @ window) == 0
         rr, cc = self.dr + r0, self.dc + c0
         ok = clear & (rr >= 0) & (rr < H) & (cc >= 0) & (cc < W)
         out = np.zeros((H, W), bool)

@@ -17,11 +17,12 @@ from scipy import stats
 
 from chatsearch.errors import ChatsearchError
 from chatsearch.paths import cache_dir
-from chatsearch.sim.episode import MODES, STEP_LIMIT, World, run_episode
-from chatsearch.sim.scenario import random_scenario
+from chatsearch.fusion.detector import Detector
+from chatsearch.sim.episode import MODES, POLICIES, STEP_LIMIT, World, run_episode
+from chatsearch.sim.scenario import N_CAMERAS, random_scenario
 from chatsearch.world.regions import list_regions
 
-EXPERIMENT_VERSION = 1
+EXPERIMENT_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,10 @@ class ExperimentConfig:
     epsilon: float = 0.05
     interval: int = 30
     seed: int = 0
+    policy: str = "map"
+    cameras: int = N_CAMERAS
+    tpr: float = 0.8
+    tnr: float = 0.8
 
     def __post_init__(self):
         if self.scenarios < 1:
@@ -41,6 +46,17 @@ class ExperimentConfig:
         bad = [m for m in self.modes if m not in MODES]
         if bad:
             raise ChatsearchError(f"unknown mode(s) {', '.join(bad)}; use: {', '.join(MODES)}")
+        if self.policy not in POLICIES:
+            raise ChatsearchError(f"--policy {self.policy}: use one of {', '.join(POLICIES)}")
+        if self.cameras < 0:
+            raise ChatsearchError(f"--cameras {self.cameras}: give 0 or more cameras")
+        if self.step_limit < 1:
+            raise ChatsearchError(f"--step-limit {self.step_limit}: give at least 1 step")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ChatsearchError(f"--epsilon {self.epsilon}: human reliability mixing lies in [0, 1]")
+        for name in ("tpr", "tnr"):
+            if not 0.0 < getattr(self, name) < 1.0:
+                raise ChatsearchError(f"--{name} {getattr(self, name)}: a detector rate lies strictly between 0 and 1")
 
     def digest(self) -> str:
         d = {k: v for k, v in asdict(self).items() if k != "scenarios"}
@@ -49,7 +65,8 @@ class ExperimentConfig:
 
 def scenario_list(cfg: ExperimentConfig):
     regions = list_regions()
-    return [random_scenario(regions[k % len(regions)], cfg.seed * 100_000 + k) for k in range(cfg.scenarios)]
+    return [random_scenario(regions[k % len(regions)], cfg.seed * 100_000 + k, n_cameras=cfg.cameras)
+            for k in range(cfg.scenarios)]
 
 
 def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
@@ -59,18 +76,19 @@ def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
     from chatsearch.sim.operator import SimulatedOperator, Speaker
 
     regions = list_regions()
-    scen = random_scenario(regions[index % len(regions)], cfg.seed * 100_000 + index)
-    world = World(scen)
+    scen = random_scenario(regions[index % len(regions)], cfg.seed * 100_000 + index, n_cameras=cfg.cameras)
+    world = World(scen, Detector(tpr=cfg.tpr, tnr=cfg.tnr))
     out = {"scenario": index, "map": scen.map_name}
     parser = grounder = None
+    said_yes: dict = {}  # the operator's judgements on this map, shared by its two modes
     for mi, mode in enumerate(cfg.modes):
         speaker = None
         if mode in ("human-robot", "human-only"):
             parser = parser or get_parser(cfg.parser)
             grounder = grounder or get_grounder(cfg.grounder)
-            speaker = Speaker(SimulatedOperator.sample(scen.seed, interval=cfg.interval), parser, grounder)
+            speaker = Speaker(SimulatedOperator.sample(scen.seed, interval=cfg.interval, cache=said_yes), parser, grounder)
         res = run_episode(world, mode, np.random.default_rng([scen.seed, mi]), speak=speaker,
-                          step_limit=cfg.step_limit, epsilon=cfg.epsilon)
+                          step_limit=cfg.step_limit, epsilon=cfg.epsilon, policy=cfg.policy)
         out[mode] = {"steps": res.steps, "found": res.found,
                      "sentences": len(speaker.transcript) if speaker else 0,
                      "parse_errors": speaker.parse_errors if speaker else 0}
@@ -135,7 +153,8 @@ def summarize(cfg: ExperimentConfig, results: list[dict]) -> dict:
             w = stats.wilcoxon(steps[a], steps[b]) if d.any() else None
             tests[f"{a}_vs_{b}"] = {"p": float(t.pvalue) if t else 1.0, "p_wilcoxon": float(w.pvalue) if w else 1.0}
     return {"scenarios": len(results), "step_limit": cfg.step_limit, "modes": modes, "tests": tests,
-            "parser": cfg.parser, "grounder": cfg.grounder, "epsilon": cfg.epsilon,
+            "parser": cfg.parser, "grounder": cfg.grounder, "epsilon": cfg.epsilon, "policy": cfg.policy,
+            "cameras": cfg.cameras, "tpr": cfg.tpr, "tnr": cfg.tnr,
             "note": "simulated operator and simulated search world"}
 
 

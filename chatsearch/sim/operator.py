@@ -8,7 +8,11 @@ feeds:
   nearest to it, with a relation it would say holds there (its probability > 0.5, drawn in
   proportion to p³);
 - no camera sees it: it picks a camera and says where the target is *not*: a (building,
-  relation) whose region (where it would say yes) lies at least 45 % inside that camera's view.
+  relation) whose region (where it would say yes) lies at least 80 % inside that camera's view
+  (the share it must see before it rules the whole region out).
+
+It never repeats a report word for word (a repeated sentence would be fused as if it were new
+evidence), so once it has said everything it can, it falls silent.
 
 The observation is then written as text with a mix of phrasings (83 % subject-predicate, 17 %
 existential, about 30 % passive), "is" contracted to "'s" about half the time, and a typo in
@@ -26,7 +30,7 @@ from chatsearch.vocab import Observation
 
 SAY_RELATIONS = ("near", "next to", "by", "in front of", "behind", "across from", "north of", "south of",
                  "east of", "west of", "at", "around")
-MIN_VIEW_FRACTION = 0.45  # a negative report needs this share of the relation's region in view
+MIN_VIEW_FRACTION = 0.8  # a negative report needs this share of the relation's region in view
 PASSIVE_VERBS = ("left", "dropped", "spotted", "seen", "placed", "put")
 
 
@@ -72,9 +76,12 @@ def render(obs: Observation, rng: np.random.Generator, p_typo: float = 0.325) ->
 class SimulatedOperator:
     """Says one sentence every ``interval`` steps about what the cameras show."""
 
-    def __init__(self, annotator: Annotator, rng: np.random.Generator, interval: int = 30, target: str = "bag"):
+    def __init__(self, annotator: Annotator, rng: np.random.Generator, interval: int = 30, target: str = "bag",
+                 cache: dict | None = None):
+        """``cache`` may be shared between operators (keys name the annotator and the map)."""
         self.a, self.rng, self.interval, self.target = annotator, rng, interval, target
-        self._yes: dict = {}
+        self._yes: dict = {} if cache is None else cache
+        self.said: set[Observation] = set()  # a person does not repeat a report word for word
 
     @classmethod
     def sample(cls, seed: int, **kw) -> "SimulatedOperator":
@@ -95,19 +102,23 @@ class SimulatedOperator:
         seeing = [k for k, v in enumerate(world.camera_views) if v[tr, tc]]
         tx, ty = world.scenario.target
         if seeing:
-            d = [shapely.distance(b.footprint, shapely.Point(tx, ty)) for b in world.map.buildings]
-            options, weights = [], []
-            for bi in np.argsort(d)[:3]:
-                b = world.map.buildings[int(bi)]
-                for rel in SAY_RELATIONS:
-                    p = float(self._p(world, b, np.array([tx]), np.array([ty]), rel)[0])
-                    if p > 0.5:
-                        options.append(Observation(self.target, rel, b.id))
-                        weights.append(p ** 3)
+            key = ("positive", self.a.worker, id(world))  # the target is static: what holds there is fixed
+            if key not in self._yes:
+                tx, ty = world.scenario.target
+                d = [shapely.distance(b.footprint, shapely.Point(tx, ty)) for b in world.map.buildings]
+                found = []
+                for bi in np.argsort(d)[:3]:
+                    b = world.map.buildings[int(bi)]
+                    for rel in SAY_RELATIONS:
+                        p = float(self._p(world, b, np.array([tx]), np.array([ty]), rel)[0])
+                        if p > 0.5:
+                            found.append((Observation(self.target, rel, b.id), p ** 3))
+                self._yes[key] = found
+            options = [(o, w) for o, w in self._yes[key] if o not in self.said]
             if not options:
                 return None
-            w = np.array(weights) / sum(weights)
-            return options[int(self.rng.choice(len(options), p=w))]
+            w = np.array([w for _, w in options])
+            return self._say(options[int(self.rng.choice(len(options), p=w / w.sum()))][0])
         k = int(self.rng.integers(len(world.camera_views))) if world.camera_views else None
         if k is None:
             return None
@@ -115,7 +126,7 @@ class SimulatedOperator:
         if not view.any():
             return None
         rows, cols = np.nonzero(world.reachable)
-        keep = (rows % 2 == 0) & (cols % 2 == 0)  # every other cell: enough to judge overlap
+        keep = (rows % 3 == 0) & (cols % 3 == 0)  # every third cell each way: enough to judge overlap
         rows, cols = rows[keep], cols[keep]
         x, y = world.grid.cell_to_world(rows, cols)
         in_view = view[rows, cols]
@@ -124,16 +135,21 @@ class SimulatedOperator:
         best = None
         for b in near:
             for rel in SAY_RELATIONS:
-                key = (id(world), b.id, rel)  # where this operator would say yes: fixed per map
+                key = (self.a.worker, id(world), b.id, rel)  # where this annotator would say yes on this map
                 if key not in self._yes:
                     self._yes[key] = self._p(world, b, x, y, rel) > 0.5
                 yes = self._yes[key]
-                if yes.sum() < 20:
+                if yes.sum() < 9:  # under about 80 m²: too small a region to rule out
                     continue
                 frac = float((yes & in_view).sum() / yes.sum())
-                if frac >= MIN_VIEW_FRACTION and (best is None or frac > best[0]):
-                    best = (frac, Observation(self.target, rel, b.id, negated=True))
-        return best[1] if best else None
+                obs = Observation(self.target, rel, b.id, negated=True)
+                if frac >= MIN_VIEW_FRACTION and obs not in self.said and (best is None or frac > best[0]):
+                    best = (frac, obs)
+        return self._say(best[1]) if best else None
+
+    def _say(self, obs: Observation) -> Observation:
+        self.said.add(obs)
+        return obs
 
 
 class Speaker:
@@ -148,6 +164,11 @@ class Speaker:
         self.transcript: list[str] = []
         self.parse_errors = 0
         self._ParseContext = ParseContext
+
+    def next_turn(self, step: int) -> int:
+        """The first step at or after ``step`` at which the operator may speak."""
+        k = self.op.interval
+        return -(-step // k) * k
 
     def __call__(self, world, step, belief) -> list:
         from chatsearch.errors import ChatsearchError

@@ -20,44 +20,72 @@ def octile(a: tuple[int, int], b: tuple[int, int]) -> float:
     return (dr + dc) + (SQRT2 - 2.0) * min(dr, dc)
 
 
+class GridPlanner:
+    """A* over one fixed obstacle mask, with each free cell's legal moves precomputed (flat
+    indices), so repeated plans on the same map skip the per-step bounds and corner checks."""
+
+    def __init__(self, blocked: np.ndarray):
+        self.blocked = np.asarray(blocked, dtype=bool)
+        H, W = self.shape = self.blocked.shape
+        b = self.blocked
+        free = ~b
+        nbrs: list[list[tuple[int, float]]] = [[] for _ in range(H * W)]
+        pad = np.pad(free, 1, constant_values=False)
+        for dr, dc, cost in MOVES:
+            ok = free & pad[1 + dr:1 + dr + H, 1 + dc:1 + dc + W]
+            if dr and dc:  # no squeezing between two diagonal obstacles
+                ok &= pad[1 + dr:1 + dr + H, 1:1 + W] & pad[1:1 + H, 1 + dc:1 + dc + W]
+            step = dr * W + dc
+            for i in np.flatnonzero(ok).tolist():
+                nbrs[i].append((i + step, cost))
+        self.nbrs = nbrs
+
+    def plan(self, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]] | None:
+        """Shortest path of cells from ``start`` to ``goal`` (both included), or None."""
+        H, W = self.shape
+        for name, (r, c) in (("start", start), ("goal", goal)):
+            if not (0 <= r < H and 0 <= c < W):
+                raise ValueError(f"{name} {(r, c)} lies outside the {H}x{W} grid")
+        if self.blocked[start] or self.blocked[goal]:
+            return None
+        if start == goal:
+            return [start]
+        s, g = start[0] * W + start[1], goal[0] * W + goal[1]
+        gr, gcol = goal
+        k = SQRT2 - 2.0
+        best = {s: 0.0}
+        parent: dict[int, int] = {}
+        closed = bytearray(H * W)
+        nbrs = self.nbrs
+        heap = [(octile(start, goal), 0.0, s)]
+        pop, push = heapq.heappop, heapq.heappush
+        while heap:
+            _, gc, cur = pop(heap)
+            if closed[cur]:
+                continue
+            if cur == g:
+                path = [cur]
+                while cur in parent:
+                    cur = parent[cur]
+                    path.append(cur)
+                return [divmod(i, W) for i in reversed(path)]
+            closed[cur] = 1
+            for nb, cost in nbrs[cur]:
+                if closed[nb]:
+                    continue
+                ng = gc + cost
+                if ng < best.get(nb, math.inf):
+                    best[nb] = ng
+                    parent[nb] = cur
+                    r, c = divmod(nb, W)
+                    dr, dc = abs(r - gr), abs(c - gcol)
+                    push(heap, (ng + dr + dc + k * (dr if dr < dc else dc), ng, nb))
+        return None
+
+
 def astar(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]] | None:
     """Shortest path of cells from ``start`` to ``goal`` (both included), or None."""
-    H, W = blocked.shape
-    for name, (r, c) in (("start", start), ("goal", goal)):
-        if not (0 <= r < H and 0 <= c < W):
-            raise ValueError(f"{name} {(r, c)} lies outside the {H}x{W} grid")
-    if blocked[start] or blocked[goal]:
-        return None
-    if start == goal:
-        return [start]
-    g = {start: 0.0}
-    parent: dict = {}
-    heap = [(octile(start, goal), 0.0, start)]
-    closed = set()
-    while heap:
-        _, gc, cur = heapq.heappop(heap)
-        if cur in closed:
-            continue
-        if cur == goal:
-            path = [cur]
-            while cur in parent:
-                cur = parent[cur]
-                path.append(cur)
-            return path[::-1]
-        closed.add(cur)
-        r, c = cur
-        for dr, dc, cost in MOVES:
-            nr, nc = r + dr, c + dc
-            if not (0 <= nr < H and 0 <= nc < W) or blocked[nr, nc]:
-                continue
-            if dr and dc and (blocked[r + dr, c] or blocked[r, c + dc]):
-                continue  # no squeezing between two diagonal obstacles
-            ng = gc + cost
-            if ng < g.get((nr, nc), math.inf):
-                g[(nr, nc)] = ng
-                parent[(nr, nc)] = cur
-                heapq.heappush(heap, (ng + octile((nr, nc), goal), ng, (nr, nc)))
-    return None
+    return GridPlanner(blocked).plan(start, goal)
 
 
 def path_length(path: list[tuple[int, int]]) -> float:

@@ -16,7 +16,8 @@ from chatsearch.world.regions import load_map
 from chatsearch.world.types import Grid, Map
 
 SIM_CELL_M = 1.0          # the robot moves one cell (1 m) per 1 s step
-CAMERA_RANGE_M = 60.0
+CAMERA_RANGE_M = 80.0
+N_CAMERAS = 24
 CAMERA_FOV_DEG = 45.0
 
 
@@ -95,39 +96,43 @@ def validate(s: Scenario, m: Map, grid: Grid | None = None) -> None:
                             "(an enclosed courtyard?); move one of them")
 
 
-def random_scenario(map_name: str, seed: int, n_cameras: int = 6, min_separation_m: float = 60.0) -> Scenario:
-    """Target and start uniform over free cells (at least ``min_separation_m`` apart when the map
-    allows), cameras on free cells near the map's edge looking towards its centre (+- 30°)."""
+def random_scenario(map_name: str, seed: int, n_cameras: int = N_CAMERAS, camera_range_m: float = CAMERA_RANGE_M,
+                    min_separation_m: float = 60.0) -> Scenario:
+    """Target and start uniform over the main open space (at least ``min_separation_m`` apart
+    when the map allows); security cameras mounted on building walls (a free cell next to a
+    building), each looking away from its wall (+- 60°), with ``camera_range_m`` of range."""
     m = load_map(map_name)
     grid = Grid.for_map(m, SIM_CELL_M)
     blocked = blocked_cells(m, grid)
     rng = np.random.default_rng(seed)
-    from scipy.ndimage import label
+    from scipy.ndimage import binary_dilation, label
 
     lab, n = label(~blocked)
     if n == 0:
         raise ScenarioError(f"map {m.name!r} has no free space for a search")
     biggest = 1 + int(np.argmax(np.bincount(lab.ravel())[1:]))
-    free = np.argwhere(lab == biggest)  # the open space, not enclosed courtyards
+    main = lab == biggest  # the open space, not enclosed courtyards
+    free = np.argwhere(main)
     if len(free) < 2:
         raise ScenarioError(f"map {m.name!r} has no free space for a search")
     t = free[rng.integers(len(free))]
     tx, ty = grid.cell_to_world(*t)
-    far = [f for f in free if np.hypot(*(grid.cell_to_world(*f)[k] - (tx, ty)[k] for k in (0, 1))) >= min_separation_m]
-    pool = far if far else [f for f in free if tuple(f) != tuple(t)]
+    fx, fy = grid.cell_to_world(free[:, 0], free[:, 1])
+    far = free[np.hypot(fx - tx, fy - ty) >= min_separation_m]
+    pool = far if len(far) else free[np.any(free != t, axis=1)]
     s = pool[rng.integers(len(pool))]
-    cx, cy = (m.bounds[0] + m.bounds[2]) / 2, (m.bounds[1] + m.bounds[3]) / 2
-    X, Y = grid.centers()
-    edge = np.minimum.reduce([X - m.bounds[0], m.bounds[2] - X, Y - m.bounds[1], m.bounds[3] - Y])
-    ring = np.argwhere(~blocked & (edge < 25.0))
+    wall = np.argwhere(main & binary_dilation(blocked))
     cams = []
-    for k in range(n_cameras if len(ring) else 0):
-        r, c = ring[rng.integers(len(ring))]
+    for _ in range(n_cameras if len(wall) else 0):
+        r, c = wall[rng.integers(len(wall))]
+        r0, c0 = max(0, r - 3), max(0, c - 3)
+        br, bc = np.nonzero(blocked[r0:r + 4, c0:c + 4])  # the wall it hangs on
+        away = np.degrees(np.arctan2(-(br + r0 - r).mean(), -(bc + c0 - c).mean()))  # rows point north
         x, y = grid.cell_to_world(r, c)
-        heading = float(np.degrees(np.arctan2(cy - y, cx - x)) + rng.uniform(-30, 30))
-        cams.append(Camera(round(x, 2), round(y, 2), round(heading, 1)))
-    return Scenario(m.name, (round(tx, 2), round(ty, 2)), tuple(round(v, 2) for v in grid.cell_to_world(*s)),
-                    tuple(cams), seed)
+        cams.append(Camera(round(float(x), 2), round(float(y), 2), round(float((away + rng.uniform(-60, 60) + 180.0) % 360.0 - 180.0), 1),
+                           range_m=camera_range_m))
+    return Scenario(m.name, (round(float(tx), 2), round(float(ty), 2)),
+                    tuple(round(float(v), 2) for v in grid.cell_to_world(*s)), tuple(cams), seed)
 
 
 def load_scenarios(path: str | Path) -> list[Scenario]:
