@@ -390,7 +390,8 @@ def _experiment(args) -> int:
 
     grounder = args.grounder
     cfg = ExperimentConfig(scenarios=args.scenarios, modes=tuple(args.modes), step_limit=args.step_limit,
-                           parser=args.parser, grounder=grounder, epsilon=args.epsilon, seed=args.seed)
+                           parser=args.parser, grounder=grounder, epsilon=args.epsilon, seed=args.seed,
+                           policy=args.policy, cameras=args.cameras, tpr=args.tpr, tnr=args.tnr)
     results = None
     with _RichProgress() as prog:
         for ev in run_experiment(cfg, workers=args.workers):
@@ -429,6 +430,127 @@ def _experiment(args) -> int:
     return 0
 
 
+def _default_grounder(name: str | None):
+    """The named grounder; by default FP-LGN when its weights load, else the expert model."""
+    from chatsearch.ground.base import get_grounder
+
+    if name:
+        return get_grounder(name)
+    try:
+        return get_grounder("fplgn")
+    except ChatsearchError as e:
+        print(f"chatsearch: FP-LGN unavailable ({e}); using the expert model", file=sys.stderr)
+        return get_grounder("expert")
+
+
+def _session_parts(args):
+    from chatsearch.parse.base import get_parser
+
+    kw = {"model_path": args.llm} if args.parser == "llm" and args.llm else {}
+    return get_parser(args.parser, **kw), _default_grounder(args.grounder)
+
+
+def _chat(args) -> int:
+    import time as _time
+
+    from rich.console import Console
+
+    from chatsearch.paths import cache_dir
+    from chatsearch.sim.scenario import random_scenario
+    from chatsearch.sim.session import SearchSession, SessionLog
+    from chatsearch.ui.chat import ChatLoop
+    from chatsearch.world.regions import DEFAULT_MAP
+
+    if args.steps < 0:
+        raise ChatsearchError(f"--steps {args.steps}: give 0 or more robot steps per sentence")
+    if args.script and args.script != "-":
+        try:
+            lines = open(args.script, encoding="utf-8", errors="replace").read().splitlines()
+        except OSError as e:
+            raise ChatsearchError(f"cannot read the script {args.script}: {e.strerror or e}") from None
+    else:
+        lines = None
+    parser, grounder = _session_parts(args)
+    log_path = args.log or args.resume or str(cache_dir() / "sessions" / _time.strftime("chat-%Y%m%d-%H%M%S.jsonl"))
+    if args.resume:
+        from chatsearch.sim.session import read_log
+
+        read_log(args.resume)  # a corrupt log stops here, before anything is appended to it
+        log = SessionLog(log_path)
+        session = SearchSession.resume(args.resume, parser, grounder, log=log)
+        if log_path != args.resume:
+            log.write(session.header())
+    else:
+        log = SessionLog(log_path)
+        scen = random_scenario(args.map or DEFAULT_MAP, args.seed)
+        session = SearchSession(scen, parser, grounder, epsilon=args.epsilon, policy=args.policy, seed=args.seed,
+                                log=log)
+        log.write(session.header())
+    interactive = lines is None and args.script != "-" and sys.stdin.isatty()
+    con = Console()
+    print(f"session log: {log_path}" + (f" (resumed at step {session.step})" if args.resume else ""),
+          file=sys.stderr)
+    loop = ChatLoop(session, con, steps_per_sentence=args.steps, live=interactive and con.is_terminal)
+    if interactive:
+        loop.run_interactive(cache_dir() / "chat_history")
+    else:
+        loop.run_script(lines if lines is not None else (ln.rstrip("\n") for ln in sys.stdin))
+    log.close()
+    return 0
+
+
+def _demo(args) -> int:
+    import time as _time
+
+    from rich.console import Console
+    from rich.live import Live
+    from rich.text import Text
+
+    from chatsearch.sim.operator import SimulatedOperator, render
+    from chatsearch.sim.scenario import random_scenario
+    from chatsearch.sim.session import SearchSession
+    from chatsearch.ui.chat import ChatLoop
+    from chatsearch.world.regions import DEFAULT_MAP
+
+    parser, grounder = _session_parts(args)
+    scen = random_scenario(DEFAULT_MAP, args.seed)
+    session = SearchSession(scen, parser, grounder, policy=args.policy, seed=args.seed)
+    op = SimulatedOperator.sample(args.seed, interval=args.interval)
+    con = Console()
+    loop = ChatLoop(session, con)
+    t0 = _time.perf_counter()
+    con.print(Text(f"chatsearch demo (SIMULATED operator and world) on {DEFAULT_MAP}, seed {args.seed}: "
+                   f"parser {parser.name}, grounder {grounder.name}", style="bold"))
+    loop.announce()
+    live = Live(loop.screen(), console=con, refresh_per_second=10) if con.is_terminal else None
+    if live:
+        live.start()
+    try:
+        while not session.found and session.step < args.max_steps:
+            obs = op.observe(session.world, session.step)
+            if obs is not None:
+                text = render(obs, op.rng)
+                res = session.say(text)
+                said = "; ".join(str(o) for o in res.observations) or "nothing"
+                con.print(Text(f"[step {session.step}] operator (simulated) types: {text!r} -> "
+                               f"{said}{'' if res.fused else ' (not fused: ' + str(res.error) + ')'}"))
+                if not live:
+                    con.print(loop.screen())
+            for _ in session.steps(1):
+                pass
+            if live and session.step % 2 == 0:
+                live.update(loop.screen())
+    finally:
+        if live:
+            live.update(loop.screen())
+            live.stop()
+    status = loop.found_message() if session.found else f"not found within {args.max_steps} steps"
+    if not live:
+        con.print(loop.screen(status=status))
+    con.print(Text(f"{status} ({_time.perf_counter() - t0:.1f} s wall)", style="bold green" if session.found else "bold"))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="chatsearch", description="Tell a search robot, in plain language, where to look.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
@@ -443,6 +565,28 @@ def build_parser() -> argparse.ArgumentParser:
     ms.add_argument("--width", type=int, default=None, help="at most this many columns (default: terminal width)")
     ms.set_defaults(func=_maps_show)
     maps.set_defaults(func=_maps_list, json=False)
+
+    def session_args(sp):
+        sp.add_argument("--parser", default="rules", help="llm or rules (default rules)")
+        sp.add_argument("--llm", default=None, metavar="FILE.gguf", help="GGUF for --parser llm")
+        sp.add_argument("--grounder", default=None, help="fplgn or expert (default: fplgn when its weights load)")
+        sp.add_argument("--seed", type=int, default=0, help="scenario and detector seed")
+        sp.add_argument("--policy", default="mass", choices=["mass", "map"], help="robot goal rule (default mass)")
+
+    ch = sub.add_parser("chat", help="the interactive search (the default command)")
+    session_args(ch)
+    ch.add_argument("--map", default=None, help="bundled region or map file (default: the default region)")
+    ch.add_argument("--script", default=None, metavar="FILE", help="read the lines from FILE ('-' = stdin)")
+    ch.add_argument("--log", default=None, metavar="FILE.jsonl", help="session log (default: a new file in the cache)")
+    ch.add_argument("--resume", default=None, metavar="FILE.jsonl", help="replay this log and go on appending to it")
+    ch.add_argument("--steps", type=int, default=10, help="robot steps after each fused sentence (default 10)")
+    ch.add_argument("--epsilon", type=float, default=0.05, help="human reliability mixing (default 0.05)")
+    ch.set_defaults(func=_chat)
+    de = sub.add_parser("demo", help="a non-interactive search with the simulated operator typing")
+    session_args(de)
+    de.add_argument("--interval", type=int, default=30, help="steps between operator sentences")
+    de.add_argument("--max-steps", type=int, default=3000)
+    de.set_defaults(func=_demo)
 
     pa = sub.add_parser("parse", help="parse sentences (arguments, or stdin lines) into observations")
     pa.add_argument("sentences", nargs="*")
@@ -466,6 +610,11 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--grounder", default="expert")
     ex.add_argument("--epsilon", type=float, default=0.05)
     ex.add_argument("--seed", type=int, default=0)
+    ex.add_argument("--policy", default="map", choices=["map", "mass"],
+                    help="robot goal rule: map (default, the paper's: the MAP cell) or mass (see README)")
+    ex.add_argument("--cameras", type=int, default=24, help="security cameras per scenario")
+    ex.add_argument("--tpr", type=float, default=0.8, help="detector true-positive rate")
+    ex.add_argument("--tnr", type=float, default=0.8, help="detector true-negative rate")
     ex.add_argument("--json", action="store_true")
     ex.add_argument("--png", default=None, metavar="FILE")
     ex.set_defaults(func=_experiment)
@@ -521,7 +670,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(argv or ["chat"])  # plain `chatsearch` is `chatsearch chat`
     if not getattr(args, "func", None):
         parser.print_help()
         return 0

@@ -32,6 +32,12 @@ HEAT_ANCHORS = np.array([[12, 12, 40], [72, 24, 110], [180, 54, 90], [245, 125, 
 HEAT_GLYPHS = " .,:;+*%@"
 
 
+def _tint(hex_colour: str, towards=(90, 200, 220), share: float = 0.35) -> str:
+    """``hex_colour`` mixed ``share`` of the way to a cyan tint (camera cones)."""
+    rgb = [int(hex_colour[k:k + 2], 16) for k in (1, 3, 5)]
+    return "#%02x%02x%02x" % tuple(int(round(a + share * (b - a))) for a, b in zip(rgb, towards))
+
+
 def heat_colour(v: float) -> str:
     """Hex colour for a heat value in [0, 1]."""
     v = float(np.clip(v, 0.0, 1.0)) * (len(HEAT_ANCHORS) - 1)
@@ -49,7 +55,12 @@ class MapView:
 
     def __init__(self, m: Map, max_width: int | None = None, title: bool = True, heat: np.ndarray | None = None,
                  heat_grid: Grid | None = None, heat_max: float | None = None, highlight: str | None = None,
-                 caption: str | None = None):
+                 caption: str | None = None, marks: list[tuple[float, float, str, str]] | None = None,
+                 shade: np.ndarray | None = None, legend_extra: str | None = None):
+        """``marks``: (x, y, glyph, colour) drawn over the map in order (later ones on top);
+        ``shade``: a bool mask on ``heat_grid`` (e.g. camera cones) tinted on colour terminals;
+        ``legend_extra``: a line appended to the legend (what the marks mean)."""
+        self.marks, self.shade, self.legend_extra = marks or [], shade, legend_extra
         self.map, self.max_width, self.title = m, max_width, title
         self.heat, self.heat_grid, self.heat_max = heat, heat_grid, heat_max
         self.highlight, self.caption = highlight, caption
@@ -66,6 +77,23 @@ class MapView:
         c = np.clip(c, 0, self.heat_grid.shape[1] - 1)
         top = self.heat_max if self.heat_max else float(np.max(self.heat)) or 1.0
         return np.clip(self.heat[r, c] / top, 0.0, 1.0)
+
+    def sampled_shade(self, grid: Grid) -> np.ndarray | None:
+        if self.shade is None or self.heat_grid is None:
+            return None
+        X, Y = grid.centers()
+        r, c = self.heat_grid.world_to_cell(X, Y)
+        ok = (r >= 0) & (r < self.heat_grid.shape[0]) & (c >= 0) & (c < self.heat_grid.shape[1])
+        return ok & self.shade[np.clip(r, 0, self.heat_grid.shape[0] - 1), np.clip(c, 0, self.heat_grid.shape[1] - 1)]
+
+    def mark_cells(self, grid: Grid, rows: int) -> dict[tuple[int, int], tuple[str, str]]:
+        """(character row, column) -> (glyph, colour) for the marks inside the map."""
+        out = {}
+        for x, y, glyph, colour in self.marks:
+            r, c = grid.world_to_cell(x, y)
+            if 0 <= r < grid.shape[0] and 0 <= c < grid.shape[1]:
+                out[(rows - 1 - int(r) // 2, int(c))] = (glyph, colour)
+        return out
 
     def layout(self, cols: int) -> tuple[Grid, int]:
         """The display grid for ``cols`` character columns, and the number of character rows."""
@@ -116,6 +144,8 @@ class MapView:
         cls, idx = self.classes(grid)
         heat = self.sampled_heat(grid)
         labels = self.labels(grid, rows)
+        marks = self.mark_cells(grid, rows)
+        shade = self.sampled_shade(grid)
         colour = not console.no_color and console.color_system is not None
         hl = None
         if self.highlight:
@@ -131,14 +161,22 @@ class MapView:
             for c in range(grid.shape[1]):
                 top, bot = int(cls[north, c]), int(cls[south, c])
                 label = labels.get((r, c))
+                mark = marks.get((r, c))
                 if colour:
                     tcol = self._colour(top, idx[north, c], None if heat is None else heat[north, c], hl)
                     bcol = self._colour(bot, idx[south, c], None if heat is None else heat[south, c], hl)
-                    if label:
+                    if shade is not None:
+                        tcol = _tint(tcol) if shade[north, c] and top != BUILDING else tcol
+                        bcol = _tint(bcol) if shade[south, c] and bot != BUILDING else bcol
+                    if mark:
+                        line.append(mark[0], Style(color=mark[1], bgcolor=bcol, bold=True))
+                    elif label:
                         bg = tcol if top == BUILDING else bcol
                         line.append(label, Style(color="white", bgcolor=bg, bold=True))
                     else:
                         line.append("▀", Style(color=tcol, bgcolor=bcol))
+                elif mark:
+                    line.append(mark[0])
                 elif heat is not None:
                     if label or max(top, bot) == BUILDING:
                         line.append(label or "#")
@@ -166,6 +204,8 @@ class MapView:
         else:
             legend = Text("legend: # building (number = id)   . road   e entrance")
         yield legend
+        if self.legend_extra:
+            yield Text(self.legend_extra)
         if self.caption:
             yield Text(self.caption)
         if self.map.attribution:

@@ -1,0 +1,351 @@
+"""An interactive search: the operator's sentences and the robot's steps, logged and replayable.
+
+``SearchSession`` is the state behind ``chatsearch chat`` and ``chatsearch demo``: one scenario
+(``World``: the truth), the robot's belief, its position and plan, and the log. It never prints.
+
+- ``say(text)``: parse -> ground -> fuse (``SayResult`` says what was understood, or why
+  nothing was fused: an unknown landmark, no location information, a contradiction).
+- ``steps(n)``: the robot senses (a detector reading drawn with a generator seeded by
+  ``(seed, step)``, so a replay draws the same readings), fuses, plans and moves one cell per
+  step; it stops when the target comes into view.
+- ``undo()`` drops the last fused sentence and recomputes the belief from what is left:
+  ``posterior ∝ free · Π detections · Π sentences`` (kept as sums of logs, so recomputing is
+  one pass, and equal to the sequential updates up to rounding).
+- The log (JSONL, one record a line, flushed as written): a ``session`` header, then
+  ``sentence``, ``step``, ``undo`` and ``reset`` records. ``SearchSession.resume`` replays one
+  to the same belief and position (sentences are re-grounded from their logged parse, never
+  re-parsed) and keeps appending to it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from chatsearch.errors import ChatsearchError
+from chatsearch.fusion.belief import Belief, ZeroEvidence, human_likelihood, normalize
+from chatsearch.fusion.detector import Detector
+from chatsearch.sim.episode import GOAL_EVERY, POLICIES, REPLAN_M, STEP_LIMIT, World, mass_goal
+from chatsearch.sim.scenario import Scenario
+from chatsearch.vocab import Observation
+
+LOG_VERSION = 1
+
+
+class LogError(ChatsearchError):
+    """A session log that cannot be written, or read back on resume (names the line)."""
+
+
+@dataclass
+class SayResult:
+    text: str
+    observations: list[Observation] = field(default_factory=list)
+    fused: bool = False
+    error: str | None = None  # why nothing was fused
+    seconds: float = 0.0      # parse + ground + fuse
+
+
+class SessionLog:
+    """Appends JSON records to ``path``, one a line, flushed at once."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._f = open(self.path, "a", encoding="utf-8")
+        except OSError as e:
+            raise LogError(f"cannot write the session log {self.path}: {e.strerror or e}; "
+                           "pass --log with a writable path") from None
+
+    def write(self, rec: dict) -> None:
+        try:
+            self._f.write(json.dumps(rec) + "\n")
+            self._f.flush()
+        except OSError as e:
+            raise LogError(f"cannot write the session log {self.path}: {e.strerror or e}") from None
+
+    def close(self) -> None:
+        self._f.close()
+
+
+RECORD_TYPES = ("session", "sentence", "step", "undo", "reset")
+
+
+def read_log(path: str | Path) -> tuple[dict, list[dict]]:
+    """(header, records) of a session log; ``LogError`` names the first bad line."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        raise LogError(f"no session log {path}; give the file a chat session wrote (--log)") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise LogError(f"cannot read the session log {path}: {e}") from None
+    recs = []
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise LogError(f"{path} line {n} is not JSON ({e.msg}); remove that line (and any after it) "
+                           "to resume from the part before") from None
+        if not isinstance(rec, dict) or rec.get("type") not in RECORD_TYPES:
+            raise LogError(f"{path} line {n}: not a session record (type must be one of "
+                           f"{', '.join(RECORD_TYPES)})")
+        try:
+            _check_record(rec, first=not recs)
+        except (KeyError, TypeError, ValueError) as e:
+            raise LogError(f"{path} line {n}: malformed {rec['type']} record ({e})") from None
+        recs.append(rec)
+    if not recs:
+        raise LogError(f"{path} is empty; it is not a session log")
+    return recs[0], recs[1:]
+
+
+def _check_record(rec: dict, first: bool) -> None:
+    if first != (rec["type"] == "session"):
+        raise ValueError("a log starts with one session record" if first else "a second session header")
+    if rec["type"] == "session":
+        if rec.get("version") != LOG_VERSION:
+            raise ValueError(f"log version {rec.get('version')!r}, this chatsearch reads {LOG_VERSION}")
+        Scenario.from_dict(rec["scenario"])
+        float(rec["epsilon"]), str(rec["policy"]), int(rec["seed"])
+    elif rec["type"] == "sentence":
+        str(rec["text"])
+        [Observation.from_dict(o) for o in rec["observations"]]
+        bool(rec["fused"])
+    elif rec["type"] == "step":
+        int(rec["step"]), bool(rec["detected"])
+        for key in ("cell", "to"):
+            r, c = rec[key]
+            int(r), int(c)
+
+
+@dataclass
+class _Sentence:
+    text: str
+    observations: list[Observation]
+    log_l: np.ndarray  # log of the epsilon-mixed joint likelihood
+    raw: np.ndarray    # the grounder's joint likelihood (negation applied), for /why
+
+
+class SearchSession:
+    """One interactive search (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, parser, grounder, *, epsilon: float = 0.05, policy: str = "mass",
+                 seed: int = 0, target: str = "bag", detector: Detector = Detector(),
+                 log: SessionLog | None = None, world: World | None = None):
+        from chatsearch.parse.base import ParseContext
+
+        if policy not in POLICIES:
+            raise ChatsearchError(f"unknown policy {policy!r}; use one of {', '.join(POLICIES)}")
+        self.scenario, self.parser, self.grounder = scenario, parser, grounder
+        self.epsilon, self.policy, self.seed, self.target = epsilon, policy, seed, target
+        self.world = world or World(scenario, detector)
+        self.ctx = ParseContext.from_map(self.world.map, (target,))
+        self.log = log
+        self._clear()
+
+    # -- state ---------------------------------------------------------------------------
+    def _clear(self) -> None:
+        self.belief = Belief(self.world.reachable)
+        self.cell = self.world.start_cell()
+        self.path: list[tuple[int, int]] = []
+        self.goal: tuple[int, int] | None = None
+        self.step = 0
+        self.found = False
+        self.sentences: list[_Sentence] = []
+        self.said = 0  # sentences typed (fused or not)
+        self.last: SayResult | None = None
+        self._log_det = np.zeros(self.world.grid.shape)
+        self._goal_step = -GOAL_EVERY
+        self._replan = True
+
+    def header(self) -> dict:
+        return {"type": "session", "version": LOG_VERSION, "scenario": self.scenario.to_dict(),
+                "epsilon": self.epsilon, "policy": self.policy, "seed": self.seed, "target": self.target,
+                "parser": getattr(self.parser, "name", "?"), "grounder": getattr(self.grounder, "name", "?"),
+                "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
+
+    def _write(self, rec: dict) -> None:
+        if self.log is not None:
+            self.log.write(rec)
+
+    def cameras_seeing_target(self) -> list[int]:
+        """Camera numbers (1-based) whose view contains the target."""
+        tr, tc = self.world.target_cell
+        return [k + 1 for k, v in enumerate(self.world.camera_views) if v[tr, tc]]
+
+    def map_estimate(self) -> tuple[float, float]:
+        r, c = self.belief.map_estimate()
+        x, y = self.world.grid.cell_to_world(r, c)
+        return float(x), float(y)
+
+    def robot_xy(self) -> tuple[float, float]:
+        x, y = self.world.grid.cell_to_world(*self.cell)
+        return float(x), float(y)
+
+    # -- the operator ----------------------------------------------------------------------
+    def say(self, text: str) -> SayResult:
+        """Parse, ground and fuse one sentence; nothing is fused when anything fails."""
+        t0 = time.perf_counter()
+        self.said += 1
+        res = SayResult(text)
+        try:
+            obs = [Observation(o.target, o.relation, self.ctx.canonical(o.landmark), o.negated)
+                   for o in self.parser.parse(text, self.ctx)]
+        except ChatsearchError as e:
+            res.error = str(e)
+        else:
+            res.observations = obs
+            if not obs:
+                res.error = "no location information in that sentence; nothing fused"
+            else:
+                try:
+                    self._fuse(text, obs)
+                    res.fused = True
+                except ZeroEvidence as e:
+                    res.error = str(e)
+        res.seconds = time.perf_counter() - t0
+        self.last = res
+        self._write({"type": "sentence", "text": text, "observations": [o.to_dict() for o in res.observations],
+                     "fused": res.fused, "error": res.error})
+        return res
+
+    def _fuse(self, text: str, obs: list[Observation]) -> None:
+        from chatsearch.ground.base import observation_likelihood
+
+        Ls = [observation_likelihood(self.grounder, o, self.world.map, self.world.grid) for o in obs]
+        mixed = human_likelihood(Ls, self.epsilon)
+        self.belief.update(mixed)  # raises ZeroEvidence before anything changes
+        with np.errstate(divide="ignore"):
+            log_l = np.log(mixed)
+        self.sentences.append(_Sentence(text, obs, log_l, np.prod(Ls, axis=0)))
+        self._replan = True
+
+    def undo(self) -> _Sentence | None:
+        """Drop the last fused sentence; the belief is recomputed from the rest."""
+        if not self.sentences:
+            return None
+        gone = self.sentences.pop()
+        self._recompute()
+        self._write({"type": "undo"})
+        return gone
+
+    def _recompute(self) -> None:
+        total = self._log_det + sum((s.log_l for s in self.sentences), np.zeros(self.world.grid.shape))
+        total = np.where(self.world.reachable, total, -np.inf)
+        top = np.max(total)
+        self.belief = Belief(self.world.reachable, posterior=normalize(np.exp(total - top)))
+        self._replan = True
+
+    def reset(self) -> None:
+        """Back to the start: robot at its start, flat belief, no sentences."""
+        self._clear()
+        self._write({"type": "reset"})
+
+    def last_likelihood(self) -> tuple[_Sentence | None, np.ndarray | None]:
+        s = self.sentences[-1] if self.sentences else None
+        return s, (s.raw if s else None)
+
+    # -- the robot -------------------------------------------------------------------------
+    def steps(self, n: int) -> Iterator[int]:
+        """Advance up to ``n`` steps (stopping when found or at the step limit); yields the step."""
+        for _ in range(max(0, int(n))):
+            if self.found or self.step >= STEP_LIMIT:
+                return
+            self._one_step(None)
+            yield self.step
+
+    def _one_step(self, replay: dict | None) -> None:
+        w = self.world
+        if replay is not None:
+            for key in ("cell", "to"):
+                r, c = int(replay[key][0]), int(replay[key][1])
+                if not w.grid.contains_cell(r, c) or w.blocked[r, c]:
+                    raise ValueError(f"{key} {[r, c]} is not a free cell of this map")
+            self.cell = (int(replay["cell"][0]), int(replay["cell"][1]))
+        view = w.view(self.cell)
+        if view[w.target_cell]:
+            self.found = True
+            return
+        if replay is None:
+            detected = bool(w.detector.read(False, np.random.default_rng([self.seed, self.step])))
+        else:
+            detected = bool(replay["detected"])
+        L = w.detector.likelihood(detected, view)
+        self._log_det += np.log(L)
+        try:
+            self.belief.update(L)
+        except ZeroEvidence:
+            pass
+        rec = {"type": "step", "step": self.step, "cell": list(self.cell), "detected": detected}
+        if replay is None:
+            self._plan()
+            if self.path:
+                self.cell = self.path.pop(0)
+            self._write({**rec, "to": list(self.cell)})
+        else:
+            self.cell = (int(replay["to"][0]), int(replay["to"][1]))
+            self.path = []
+        self.step += 1
+        if w.view(self.cell)[w.target_cell]:
+            self.found = True
+
+    def _plan(self) -> None:
+        w = self.world
+        if self.policy == "map":
+            new = self.belief.map_estimate()
+        elif self._replan or not self.path or self.step - self._goal_step >= GOAL_EVERY or self.goal is None:
+            new, self._goal_step = mass_goal(self.belief.posterior, w.reachable, self.cell), self.step
+        else:
+            new = self.goal
+        moved = self.goal is not None and np.hypot(new[0] - self.goal[0], new[1] - self.goal[1]) * w.grid.cell > REPLAN_M
+        if self.goal is None or not self.path or moved or self._replan:
+            self.goal = new
+            self.path = (w.planner.plan(self.cell, new) or [self.cell])[1:]
+        self._replan = False
+
+    def planned_path(self) -> list[tuple[int, int]]:
+        return list(self.path)
+
+    # -- resume ----------------------------------------------------------------------------
+    @classmethod
+    def resume(cls, path: str | Path, parser, grounder, log: SessionLog | None = None) -> "SearchSession":
+        """Rebuild the session a log describes (its scenario and settings), replay it, and keep
+        appending to ``log``."""
+        header, recs = read_log(path)
+        scen = Scenario.from_dict(header["scenario"])
+        s = cls(scen, parser, grounder, epsilon=float(header["epsilon"]), policy=str(header["policy"]),
+                seed=int(header["seed"]), target=str(header.get("target", "bag")))
+        for n, rec in enumerate(recs, 2):
+            t = rec["type"]
+            if t == "sentence":
+                s.said += 1
+                obs = [Observation.from_dict(o) for o in rec["observations"]]
+                s.last = SayResult(rec["text"], obs, bool(rec["fused"]), rec.get("error"))
+                if rec["fused"]:
+                    try:
+                        s._fuse(rec["text"], obs)
+                    except (ChatsearchError, ValueError) as e:
+                        raise LogError(f"{path} line {n}: cannot replay {rec['text']!r} on this map ({e})") from None
+            elif t == "step":
+                try:
+                    s._one_step(rec)
+                except ValueError as e:
+                    raise LogError(f"{path} line {n}: {e}; the log does not belong to this map") from None
+            elif t == "undo":
+                if s.sentences:
+                    s.sentences.pop()
+                    s._recompute()
+            elif t == "reset":
+                s._clear()
+        s._recompute() if s.sentences or s.step else None
+        s._replan = True
+        s.log = log
+        return s

@@ -1,0 +1,215 @@
+"""The chat loop: the user is the security operator; each sentence is parsed, shown, fused,
+and the robot moves while the screen follows it.
+
+``ChatLoop.handle(line)`` does one line (a sentence or a /command) and prints to its console;
+``run_script(lines)`` feeds it lines (``--script``, or stdin when it is not a terminal);
+``run_interactive()`` reads them with prompt-toolkit (history, completion of building names,
+relations and commands; Ctrl-C cancels the line, Ctrl-D quits). Nothing a user types can end
+the session except /quit and Ctrl-D: every error becomes a message.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from rich.console import Console
+from rich.live import Live
+from rich.text import Text
+
+from chatsearch.errors import ChatsearchError
+from chatsearch.sim.episode import STEP_LIMIT
+from chatsearch.ui.screen import SearchScreen
+from chatsearch.vocab import RELATIONS
+
+HELP = """\
+Type where you think the bag is, e.g. "the bag is near building 3" or "it's not in front of
+building 8"; the robot fuses it and searches. Commands:
+  /run          search until the robot finds the target (or the step limit)
+  /step N       move the robot N steps (default 10)
+  /undo         drop the last sentence and recompute the belief from the log
+  /why          show the likelihood of the last sentence as a heatmap
+  /map          show the screen again
+  /reset        start over (robot back at its start, flat belief)
+  /help         this text
+  /quit         leave (Ctrl-D too); the log keeps everything
+"""
+COMMANDS = ("/run", "/step", "/undo", "/why", "/map", "/reset", "/help", "/quit")
+MAX_LINE = 10_000  # longer lines are cut before parsing (the parser refuses above its own limit)
+
+
+def clean_line(line: str) -> str:
+    """Drop control characters (binary paste) and trailing newline; keep printable text."""
+    return "".join(ch for ch in line[:MAX_LINE] if ch.isprintable() or ch == " ").strip()
+
+
+class ChatLoop:
+    def __init__(self, session, console: Console, steps_per_sentence: int = 10, live: bool = False,
+                 frame_every: int = 1):
+        self.s, self.con = session, console
+        self.k, self.live, self.frame_every = steps_per_sentence, live, frame_every
+        self.announced: set[int] = set()
+
+    # -- output ---------------------------------------------------------------------------
+    def screen(self, **kw) -> SearchScreen:
+        return SearchScreen(self.s, feed=self.feed_lines(), **kw)
+
+    def feed_lines(self) -> list[str]:
+        return [f"camera {k} sees the {self.s.target} (drawn in its view)" for k in self.s.cameras_seeing_target()]
+
+    def announce(self) -> None:
+        for k in self.s.cameras_seeing_target():
+            if k not in self.announced:
+                self.announced.add(k)
+                self.con.print(Text(f"[camera feed] camera {k} sees the {self.s.target}", style="bold cyan"))
+        if not self.s.cameras_seeing_target() and not self.announced:
+            self.announced.add(0)
+            self.con.print(Text(f"[camera feed] no camera sees the {self.s.target}; tinted cones show what "
+                                "the cameras see empty", style="cyan"))
+
+    def found_message(self) -> str:
+        return (f"FOUND: the robot sees the {self.s.target} after {self.s.step} steps and "
+                f"{len(self.s.sentences)} sentence(s)")
+
+    def move(self, n: int) -> None:
+        """Advance the robot ``n`` steps, updating the screen as it moves."""
+        s = self.s
+        if s.found:
+            self.con.print(self.found_message())
+            return
+        if self.live:
+            with Live(self.screen(), console=self.con, refresh_per_second=12, transient=False) as live:
+                for step in s.steps(n):
+                    if step % self.frame_every == 0 or s.found:
+                        live.update(self.screen())
+                live.update(self.screen())
+        else:
+            before = s.step
+            for _ in s.steps(n):
+                pass
+            x, y = s.robot_xy()
+            mx, my = s.map_estimate()
+            self.con.print(f"robot: {s.step - before} steps (step {s.step}), now at ({x:.0f}, {y:.0f}) m; "
+                           f"MAP ({mx:.0f}, {my:.0f}) m; entropy {s.belief.entropy():.2f} bits")
+        if s.found:
+            self.con.print(Text(self.found_message(), style="bold green"))
+        elif s.step >= STEP_LIMIT:
+            self.con.print(f"step limit {STEP_LIMIT} reached without finding the {s.target}")
+
+    # -- one line ---------------------------------------------------------------------------
+    def handle(self, raw: str) -> bool:
+        """Do one line; False when the user quits."""
+        line = clean_line(raw)
+        if not line:
+            return True
+        try:
+            if line.startswith("/"):
+                return self.command(line)
+            self.sentence(line)
+        except ChatsearchError as e:
+            self.con.print(Text(f"! {e}", style="red"))
+        except Exception as e:  # noqa: BLE001 - the session must survive anything typed
+            self.con.print(Text(f"! internal error ({type(e).__name__}: {e}); the session goes on, "
+                                "please report this", style="red"))
+        return True
+
+    def sentence(self, line: str) -> None:
+        res = self.s.say(line)
+        if res.observations:
+            for o in res.observations:
+                self.con.print(Text(f"  understood: target {o.target}, relation {o.relation!r}, landmark "
+                                    f"{o.landmark}, {'negated' if o.negated else 'positive'}",
+                                    style="green" if res.fused else "yellow"))
+        if not res.fused:
+            why = (res.error or "").rstrip(".")
+            self.con.print(Text(f"  ! {why}" + ("" if "nothing fused" in why else "; nothing fused"), style="red"))
+            return
+        self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; entropy now {self.s.belief.entropy():.2f} bits")
+        self.move(self.k)
+
+    def command(self, line: str) -> bool:
+        cmd, *args = line.split()
+        cmd = cmd.lower()
+        s = self.s
+        if cmd == "/quit":
+            return False
+        if cmd == "/help":
+            self.con.print(HELP)
+        elif cmd == "/map":
+            self.con.print(self.screen())
+        elif cmd == "/run":
+            self.move(STEP_LIMIT - s.step)
+        elif cmd == "/step":
+            n = 10
+            if args:
+                try:
+                    n = int(args[0])
+                    if n < 1:
+                        raise ValueError
+                except ValueError:
+                    self.con.print(Text(f"! /step needs a positive whole number of steps, got {args[0]!r}",
+                                        style="red"))
+                    return True
+            self.move(n)
+        elif cmd == "/undo":
+            gone = s.undo()
+            if gone is None:
+                self.con.print("nothing to undo: no sentence has been fused")
+            else:
+                self.con.print(f"dropped {gone.text!r}; belief recomputed from {len(s.sentences)} sentence(s) "
+                               f"and {s.step} step(s); entropy {s.belief.entropy():.2f} bits")
+        elif cmd == "/why":
+            sent, L = s.last_likelihood()
+            if sent is None:
+                self.con.print("nothing fused yet: /why shows the likelihood of the last fused sentence")
+            else:
+                self.con.print(self.screen(heat=L, caption=f"likelihood of {sent.text!r}: "
+                                           + "; ".join(str(o) for o in sent.observations)))
+        elif cmd == "/reset":
+            s.reset()
+            self.announced.clear()
+            self.con.print("reset: robot back at its start, flat belief, no sentences")
+            self.announce()
+        else:
+            close = [c for c in COMMANDS if c.startswith(cmd[:2])]
+            self.con.print(Text(f"! unknown command {cmd!r}; commands: {' '.join(COMMANDS)}"
+                                + (f" (did you mean {close[0]}?)" if close else ""), style="red"))
+        return True
+
+    # -- drivers ------------------------------------------------------------------------------
+    def start(self) -> None:
+        self.con.print(Text(f"chatsearch: you are the security operator on {self.s.world.map.name}; "
+                            "/help lists the commands", style="bold"))
+        self.con.print(self.screen())
+        self.announce()
+
+    def run_script(self, lines: Iterable[str], echo: bool = True) -> None:
+        self.start()
+        for raw in lines:
+            if echo:
+                self.con.print(Text(f"> {clean_line(raw)}", style="bold"))
+            if not self.handle(raw):
+                break
+        self.con.print(self.screen(status=self.found_message() if self.s.found else "not found yet"))
+
+    def run_interactive(self, history_file=None) -> None:
+        from prompt_toolkit import PromptSession
+        from prompt_toolkit.completion import WordCompleter
+        from prompt_toolkit.history import FileHistory, InMemoryHistory
+
+        words = list(COMMANDS) + list(RELATIONS) + sorted(self.s.ctx.landmarks) + [self.s.target]
+        try:
+            history = FileHistory(str(history_file)) if history_file else InMemoryHistory()
+        except OSError:
+            history = InMemoryHistory()
+        ps = PromptSession(history=history, completer=WordCompleter(words, sentence=True, ignore_case=True))
+        self.start()
+        while True:
+            try:
+                line = ps.prompt("operator> ")
+            except KeyboardInterrupt:  # Ctrl-C: cancel this line
+                continue
+            except EOFError:  # Ctrl-D: quit
+                break
+            if not self.handle(line):
+                break
+        self.con.print("bye; the session log has everything" if self.s.log else "bye")
