@@ -29,11 +29,11 @@ $(STAMP)/gguf: $(STAMP)/venv
 	touch $@
 
 $(STAMP)/project: $(STAMP)/llama $(STAMP)/torch $(STAMP)/gguf pyproject.toml
-	$(BIN)/pip install --quiet -e ".[test]"
+	$(BIN)/pip install --quiet -e ".[test,ray]"
 	touch $@
 
 run: install
-	$(BIN)/chatsearch maps show
+	$(BIN)/chatsearch demo
 
 test: install
 	$(BIN)/python -m pytest -q
@@ -41,6 +41,7 @@ test: install
 bench: install
 	$(BIN)/python benchmarks/bench_world.py
 	$(BIN)/python benchmarks/bench_ground.py
+	$(BIN)/python benchmarks/bench_chat.py
 
 clean-venv:
 	rm -rf $(VENV)

@@ -394,7 +394,7 @@ def _experiment(args) -> int:
                            policy=args.policy, cameras=args.cameras, tpr=args.tpr, tnr=args.tnr)
     results = None
     with _RichProgress() as prog:
-        for ev in run_experiment(cfg, workers=args.workers):
+        for ev in run_experiment(cfg, workers=args.workers, ray_address=args.ray):
             if ev["event"] == "scenario":
                 prog("scenarios", ev["done"], ev["total"])
             else:
@@ -615,6 +615,8 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--cameras", type=int, default=24, help="security cameras per scenario")
     ex.add_argument("--tpr", type=float, default=0.8, help="detector true-positive rate")
     ex.add_argument("--tnr", type=float, default=0.8, help="detector true-negative rate")
+    ex.add_argument("--ray", default=None, metavar="ADDRESS",
+                    help="run scenarios as Ray tasks on this cluster (ray://HOST:10001, auto) or 'local'")
     ex.add_argument("--json", action="store_true")
     ex.add_argument("--png", default=None, metavar="FILE")
     ex.set_defaults(func=_experiment)

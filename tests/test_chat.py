@@ -219,3 +219,35 @@ def test_real_chat_in_a_pseudo_terminal(tmp_path):
         os.close(master)
     _, recs = read_log(log)
     assert [r["text"] for r in recs if r["type"] == "sentence"] == ["the bag is near building 3"]
+
+
+@pytest.mark.parametrize("width,no_color", [(60, True), (150, False)])
+def test_screen_fits_the_terminal_and_explains_its_glyphs(parts, width, no_color):
+    from chatsearch.ui.screen import SearchScreen
+
+    s = new_session(parts)
+    s.say("the bag is near building 3")
+    list(s.steps(5))
+    out = io.StringIO()
+    Console(file=out, width=width, no_color=no_color, force_terminal=not no_color,
+            color_system=None if no_color else "truecolor").print(SearchScreen(s))
+    text = out.getvalue()
+    plain = [ln for ln in text.splitlines()] if no_color else []
+    assert all(len(ln) <= width for ln in plain)
+    assert "R robot" in text and "MAP" in text and "entropy" in text and "building 3" in text
+    if no_color:
+        assert "R" in "".join(plain[:60]) and "\x1b[" not in text
+
+
+def test_contradiction_is_explained_and_fuses_nothing(parts):
+    class ZeroGrounder:  # a fake: says the relation holds nowhere, so the product is zero
+        name = "zero"
+
+        def likelihood(self, obs, m, grid):
+            return np.zeros(grid.shape)
+
+    s = SearchSession(random_scenario(DEFAULT_MAP, SEED), parts[0], ZeroGrounder(), seed=SEED, epsilon=0.0)
+    p0 = s.belief.posterior.copy()
+    text = dialogue(s, ["the bag is near building 3"], steps=0)
+    assert "no possible location" in text and "nothing fused" in text
+    assert s.sentences == [] and np.array_equal(s.belief.posterior, p0)

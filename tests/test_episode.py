@@ -98,3 +98,24 @@ def test_experiment_cli(tmp_path, monkeypatch, capsys):
     assert {"mean_steps", "sd_steps", "success_rate"} <= set(out["modes"]["robot-only"]) and png.exists()
     assert main(["experiment", "--scenarios", "0"]) == 2
     assert "at least 1 scenario" in capsys.readouterr().err
+
+
+def test_experiment_on_a_local_ray_instance(tmp_path):
+    """--ray: the same scenarios as Ray tasks give the same results as in-process."""
+    pytest.importorskip("ray", reason="Ray is part of the test install (pip install -e .[test,ray])")
+    from chatsearch.sim.experiment import ExperimentConfig, run_experiment
+
+    cfg = ExperimentConfig(scenarios=2, modes=("robot-only", "uninformed"), step_limit=300)
+    here = list(run_experiment(cfg, root=tmp_path / "here"))[-1]["results"]
+    on_ray = list(run_experiment(cfg, workers=2, root=tmp_path / "ray", ray_address="local"))[-1]["results"]
+    assert on_ray == here and len(list((tmp_path / "ray").glob("scenario-*.json"))) == 2
+
+
+def test_experiment_ray_bad_address(tmp_path):
+    pytest.importorskip("ray")
+    from chatsearch.errors import ChatsearchError
+    from chatsearch.sim.experiment import ExperimentConfig, run_experiment
+
+    cfg = ExperimentConfig(scenarios=1, modes=("uninformed",), step_limit=10)
+    with pytest.raises(ChatsearchError, match="cannot connect to a Ray cluster"):
+        list(run_experiment(cfg, root=tmp_path, ray_address="ray://127.0.0.1:1"))

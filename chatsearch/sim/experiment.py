@@ -95,9 +95,41 @@ def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
     return out
 
 
-def run_experiment(cfg: ExperimentConfig, workers: int = 1, root: Path | None = None) -> Iterator[dict]:
+def _ray_results(cfg: ExperimentConfig, todo: list[int], address: str, workers: int):
+    """(index, result) pairs as Ray tasks finish. ``address`` "local" starts a local Ray
+    instance with ``workers`` CPUs; anything else is a cluster address (``ray://host:10001``
+    or ``auto``)."""
+    try:
+        import ray
+    except ImportError:
+        raise ChatsearchError("--ray needs Ray: pip install 'chatsearch[ray]' (or pip install ray)") from None
+    started = not ray.is_initialized()
+    if started:
+        try:
+            if address == "local":
+                ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
+            else:
+                ray.init(address=address, log_to_driver=False)
+        except (ConnectionError, RuntimeError, ValueError) as e:
+            raise ChatsearchError(f"--ray {address}: cannot connect to a Ray cluster ({e}); "
+                                  "give its address (ray://HOST:10001 or auto) or 'local'") from None
+    try:
+        task = ray.remote(run_scenario)
+        pending = {task.remote(cfg, k): k for k in todo}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                yield pending.pop(ref), ray.get(ref)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_experiment(cfg: ExperimentConfig, workers: int = 1, root: Path | None = None,
+                   ray_address: str | None = None) -> Iterator[dict]:
     """Yields ``{"event": "scenario", "done", "total", "result"}`` as scenarios finish (cached
-    ones first), then ``{"event": "done", "results": [...]}``."""
+    ones first), then ``{"event": "done", "results": [...]}``. Scenarios run in this process
+    (``workers`` 1), a process pool (``workers`` > 1), or as Ray tasks (``ray_address``)."""
     root = Path(root) if root else cache_dir() / f"experiment-{cfg.digest()}"
     root.mkdir(parents=True, exist_ok=True)
     results: dict[int, dict] = {}
@@ -120,7 +152,11 @@ def run_experiment(cfg: ExperimentConfig, workers: int = 1, root: Path | None = 
         tmp.write_text(json.dumps(r))
         tmp.replace(root / f"scenario-{k:05d}.json")
 
-    if workers <= 1:
+    if ray_address:
+        for k, r in _ray_results(cfg, todo, ray_address, workers):
+            keep(k, r)
+            yield {"event": "scenario", "done": len(results), "total": cfg.scenarios, "result": r}
+    elif workers <= 1:
         for k in todo:
             keep(k, run_scenario(cfg, k))
             yield {"event": "scenario", "done": len(results), "total": cfg.scenarios, "result": results[k]}

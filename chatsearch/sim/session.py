@@ -190,30 +190,49 @@ class SearchSession:
         x, y = self.world.grid.cell_to_world(*self.cell)
         return float(x), float(y)
 
+    def warm_up(self) -> float:
+        """Ground one throw-away observation so the first sentence does not pay for loading
+        the grounder (weights, first forward pass); returns the seconds it took."""
+        from chatsearch.ground.base import observation_likelihood
+
+        t0 = time.perf_counter()
+        b = self.world.map.buildings[0]
+        observation_likelihood(self.grounder, Observation(self.target, "near", b.id), self.world.map, self.world.grid)
+        return time.perf_counter() - t0
+
     # -- the operator ----------------------------------------------------------------------
     def say(self, text: str) -> SayResult:
         """Parse, ground and fuse one sentence; nothing is fused when anything fails."""
+        return self.fuse(self.interpret(text))
+
+    def interpret(self, text: str) -> SayResult:
+        """Parse only (nothing changes yet): the observations, or why there are none."""
         t0 = time.perf_counter()
-        self.said += 1
         res = SayResult(text)
         try:
-            obs = [Observation(o.target, o.relation, self.ctx.canonical(o.landmark), o.negated)
-                   for o in self.parser.parse(text, self.ctx)]
+            res.observations = [Observation(o.target, o.relation, self.ctx.canonical(o.landmark), o.negated)
+                                for o in self.parser.parse(text, self.ctx)]
         except ChatsearchError as e:
             res.error = str(e)
         else:
-            res.observations = obs
-            if not obs:
+            if not res.observations:
                 res.error = "no location information in that sentence; nothing fused"
-            else:
-                try:
-                    self._fuse(text, obs)
-                    res.fused = True
-                except ZeroEvidence as e:
-                    res.error = str(e)
         res.seconds = time.perf_counter() - t0
+        return res
+
+    def fuse(self, res: SayResult) -> SayResult:
+        """Ground and fuse what ``interpret`` understood (unless it failed); log the sentence."""
+        t0 = time.perf_counter()
+        self.said += 1
+        if res.error is None:
+            try:
+                self._fuse(res.text, res.observations)
+                res.fused = True
+            except ChatsearchError as e:  # ZeroEvidence, or a grounder that cannot serve this map
+                res.error = str(e)
+        res.seconds += time.perf_counter() - t0
         self.last = res
-        self._write({"type": "sentence", "text": text, "observations": [o.to_dict() for o in res.observations],
+        self._write({"type": "sentence", "text": res.text, "observations": [o.to_dict() for o in res.observations],
                      "fused": res.fused, "error": res.error})
         return res
 

@@ -113,12 +113,13 @@ class ChatLoop:
         return True
 
     def sentence(self, line: str) -> None:
-        res = self.s.say(line)
+        res = self.s.interpret(line)  # show what was understood before anything is fused
         if res.observations:
             for o in res.observations:
                 self.con.print(Text(f"  understood: target {o.target}, relation {o.relation!r}, landmark "
                                     f"{o.landmark}, {'negated' if o.negated else 'positive'}",
-                                    style="green" if res.fused else "yellow"))
+                                    style="green"))
+        res = self.s.fuse(res)
         if not res.fused:
             why = (res.error or "").rstrip(".")
             self.con.print(Text(f"  ! {why}" + ("" if "nothing fused" in why else "; nothing fused"), style="red"))
@@ -179,6 +180,10 @@ class ChatLoop:
     def start(self) -> None:
         self.con.print(Text(f"chatsearch: you are the security operator on {self.s.world.map.name}; "
                             "/help lists the commands", style="bold"))
+        try:
+            self.s.warm_up()
+        except ChatsearchError as e:  # e.g. a map too small for the network: said at once, not mid-dialogue
+            self.con.print(Text(f"! grounder {getattr(self.s.grounder, 'name', '?')}: {e}", style="red"))
         self.con.print(self.screen())
         self.announce()
 

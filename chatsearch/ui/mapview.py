@@ -9,6 +9,7 @@ rows as a glyph, explained by the legend.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import shapely
@@ -32,6 +33,7 @@ HEAT_ANCHORS = np.array([[12, 12, 40], [72, 24, 110], [180, 54, 90], [245, 125, 
 HEAT_GLYPHS = " .,:;+*%@"
 
 
+@lru_cache(maxsize=4096)
 def _tint(hex_colour: str, towards=(90, 200, 220), share: float = 0.35) -> str:
     """``hex_colour`` mixed ``share`` of the way to a cyan tint (camera cones)."""
     rgb = [int(hex_colour[k:k + 2], 16) for k in (1, 3, 5)]
@@ -44,6 +46,9 @@ def heat_colour(v: float) -> str:
     k = min(int(v), len(HEAT_ANCHORS) - 2)
     c = HEAT_ANCHORS[k] + (v - k) * (HEAT_ANCHORS[k + 1] - HEAT_ANCHORS[k])
     return "#%02x%02x%02x" % tuple(int(round(x)) for x in c)
+
+
+HEAT_LUT = [heat_colour(k / 255.0) for k in range(256)]  # heat quantised to 256 levels for drawing
 
 
 class MapView:
@@ -216,7 +221,7 @@ class MapView:
         if kind == BUILDING and highlight is not None and int(bidx) == highlight:
             return "#ffffff"
         if heat is not None and kind != BUILDING:
-            return heat_colour(heat)
+            return HEAT_LUT[int(heat * 255.0 + 0.5)]
         if kind == BUILDING:
             return BUILDING_COLOURS[(int(bidx) - 1) % len(BUILDING_COLOURS)]
         if kind == ROAD:
