@@ -607,7 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--workers", type=int, default=1)
     ex.add_argument("--step-limit", type=int, default=10_000)
     ex.add_argument("--parser", default="rules")
-    ex.add_argument("--grounder", default="expert")
+    ex.add_argument("--grounder", default="fplgn", help="fplgn (default) or expert, ...")
     ex.add_argument("--epsilon", type=float, default=0.05)
     ex.add_argument("--seed", type=int, default=0)
     ex.add_argument("--policy", default="map", choices=["map", "mass"],

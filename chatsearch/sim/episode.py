@@ -19,7 +19,8 @@ Goal rules (``policy``):
 
 Modes: ``human-robot`` (both fused), ``robot-only``, ``human-only`` (detections are not fused;
 the robot still moves and can find the target by seeing it), ``uninformed`` (nothing fused:
-the robot sweeps the map by always heading for the nearest free cell it has not yet seen).
+the robot sweeps the map: it heads for the nearest (straight-line) free cell it has not yet
+seen and keeps that goal until it has seen it).
 """
 
 from __future__ import annotations
@@ -139,8 +140,8 @@ def run_episode(world: World, mode: str, rng: np.random.Generator,
                     changed = True
                 except ZeroEvidence:
                     pass
-        if mode == "uninformed":
-            new_goal = _nearest_unseen(world, seen, cell)
+        if mode == "uninformed":  # keeps its goal until it has seen it (no dithering at walls)
+            new_goal = goal if goal is not None and path and not seen[goal] else _nearest_unseen(world, seen, cell)
         elif policy == "map":
             new_goal = belief.map_estimate()
         elif changed or not path or step - last_goal_step >= GOAL_EVERY or goal is None:

@@ -22,7 +22,7 @@ from chatsearch.sim.episode import MODES, POLICIES, STEP_LIMIT, World, run_episo
 from chatsearch.sim.scenario import N_CAMERAS, random_scenario
 from chatsearch.world.regions import list_regions
 
-EXPERIMENT_VERSION = 3
+EXPERIMENT_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ class ExperimentConfig:
     modes: tuple[str, ...] = MODES
     step_limit: int = STEP_LIMIT
     parser: str = "rules"
-    grounder: str = "expert"
+    grounder: str = "fplgn"
     epsilon: float = 0.05
     interval: int = 30
     seed: int = 0
@@ -69,29 +69,49 @@ def scenario_list(cfg: ExperimentConfig):
             for k in range(cfg.scenarios)]
 
 
-def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
-    """Every mode of scenario ``index``: {"scenario", "map", mode: {"steps", "found", ...}}."""
+_PARTS: dict = {}  # parser and grounder per worker process, loaded once
+
+
+def _parts(cfg: ExperimentConfig):
     from chatsearch.ground.base import get_grounder
     from chatsearch.parse.base import get_parser
+
+    key = (cfg.parser, cfg.grounder)
+    if key not in _PARTS:
+        _PARTS[key] = (get_parser(cfg.parser), get_grounder(cfg.grounder))
+    return _PARTS[key]
+
+
+def _worker_init() -> None:
+    """One torch thread per worker process: the pool already uses every core."""
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+
+
+def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
+    """Every mode of scenario ``index``: {"scenario", "map", mode: {"steps", "found", ...}}."""
     from chatsearch.sim.operator import SimulatedOperator, Speaker
 
     regions = list_regions()
     scen = random_scenario(regions[index % len(regions)], cfg.seed * 100_000 + index, n_cameras=cfg.cameras)
     world = World(scen, Detector(tpr=cfg.tpr, tnr=cfg.tnr))
     out = {"scenario": index, "map": scen.map_name}
-    parser = grounder = None
     said_yes: dict = {}  # the operator's judgements on this map, shared by its two modes
     for mi, mode in enumerate(cfg.modes):
         speaker = None
         if mode in ("human-robot", "human-only"):
-            parser = parser or get_parser(cfg.parser)
-            grounder = grounder or get_grounder(cfg.grounder)
+            parser, grounder = _parts(cfg)
             speaker = Speaker(SimulatedOperator.sample(scen.seed, interval=cfg.interval, cache=said_yes), parser, grounder)
         res = run_episode(world, mode, np.random.default_rng([scen.seed, mi]), speak=speaker,
                           step_limit=cfg.step_limit, epsilon=cfg.epsilon, policy=cfg.policy)
         out[mode] = {"steps": res.steps, "found": res.found,
                      "sentences": len(speaker.transcript) if speaker else 0,
                      "parse_errors": speaker.parse_errors if speaker else 0}
+    world.map._cache.clear()  # the map is shared across scenarios: drop this one's grounder caches
     return out
 
 
@@ -161,7 +181,7 @@ def run_experiment(cfg: ExperimentConfig, workers: int = 1, root: Path | None = 
             keep(k, run_scenario(cfg, k))
             yield {"event": "scenario", "done": len(results), "total": cfg.scenarios, "result": results[k]}
     else:
-        with ProcessPoolExecutor(workers) as pool:
+        with ProcessPoolExecutor(workers, initializer=_worker_init) as pool:
             futs = {pool.submit(run_scenario, cfg, k): k for k in todo}
             for f in as_completed(futs):
                 keep(futs[f], f.result())
