@@ -384,14 +384,25 @@ def _parse_eval(args) -> int:
 def _experiment(args) -> int:
     import json as _json
 
+    args.scenarios_given = args.scenarios is not None
+    args.scenarios = 150 if args.scenarios is None else args.scenarios
+
     import numpy as np
 
     from chatsearch.sim.experiment import ExperimentConfig, run_experiment, success_curve, summarize
 
     grounder = args.grounder
+    if args.scenario_file:
+        from chatsearch.sim.experiment import _file_scenarios
+
+        n = len(_file_scenarios(args.scenario_file))  # a bad file stops here, one line, exit 2
+        if n == 0:
+            raise ChatsearchError(f"{args.scenario_file}: no scenarios in the file")
+        args.scenarios = min(args.scenarios, n) if args.scenarios_given else n
     cfg = ExperimentConfig(scenarios=args.scenarios, modes=tuple(args.modes), step_limit=args.step_limit,
                            parser=args.parser, grounder=grounder, epsilon=args.epsilon, seed=args.seed,
-                           policy=args.policy, cameras=args.cameras, tpr=args.tpr, tnr=args.tnr)
+                           policy=args.policy, cameras=args.cameras, tpr=args.tpr, tnr=args.tnr,
+                           scenario_file=args.scenario_file)
     results = None
     with _RichProgress() as prog:
         for ev in run_experiment(cfg, workers=args.workers, ray_address=args.ray):
@@ -602,7 +613,9 @@ def build_parser() -> argparse.ArgumentParser:
     pe.set_defaults(func=_parse_eval)
 
     ex = sub.add_parser("experiment", help="the collaborative search experiment (Table II)")
-    ex.add_argument("--scenarios", type=int, default=150)
+    ex.add_argument("--scenarios", type=int, default=None, help="how many (default 150, or all of --scenario-file)")
+    ex.add_argument("--scenario-file", default=None, metavar="FILE.json",
+                    help="run these scenarios (a JSON list of scenario records) instead of random ones")
     ex.add_argument("--modes", nargs="+", default=["human-robot", "robot-only", "human-only", "uninformed"])
     ex.add_argument("--workers", type=int, default=1)
     ex.add_argument("--step-limit", type=int, default=10_000)

@@ -119,3 +119,33 @@ def test_experiment_ray_bad_address(tmp_path):
     cfg = ExperimentConfig(scenarios=1, modes=("uninformed",), step_limit=10)
     with pytest.raises(ChatsearchError, match="cannot connect to a Ray cluster"):
         list(run_experiment(cfg, root=tmp_path, ray_address="ray://127.0.0.1:1"))
+
+
+def test_experiment_scenario_file(tmp_path, monkeypatch, capsys):
+    import json
+
+    import shapely
+
+    from chatsearch.cli import main
+    from chatsearch.sim.scenario import random_scenario
+    from chatsearch.world.regions import load_map
+
+    monkeypatch.setenv("CHATSEARCH_CACHE", str(tmp_path))
+    good = [random_scenario(DEFAULT_MAP, k).to_dict() for k in (1, 2)]
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(good))
+    assert main(["experiment", "--scenario-file", str(f), "--step-limit", "50", "--modes", "uninformed",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["scenarios"] == 2
+    inside = shapely.point_on_surface(load_map(DEFAULT_MAP).buildings[0].footprint)
+    bad = dict(good[0], target=[inside.x, inside.y])
+    cases = [(bad, "inside a building"), (dict(good[0], target=[-50.0, 10.0]), "off map"),
+             (dict(good[0], start=[inside.x, inside.y]), "robot start")]
+    for rec, msg in cases:
+        f.write_text(json.dumps([good[1], rec]))
+        assert main(["experiment", "--scenario-file", str(f), "--modes", "uninformed"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and msg in err[0], err
+    f.write_text("{not json")
+    assert main(["experiment", "--scenario-file", str(f)]) == 2
+    assert "not a list of scenarios" in capsys.readouterr().err

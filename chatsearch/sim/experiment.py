@@ -39,6 +39,7 @@ class ExperimentConfig:
     cameras: int = N_CAMERAS
     tpr: float = 0.8
     tnr: float = 0.8
+    scenario_file: str | None = None  # run these scenarios (a JSON list) instead of random ones
 
     def __post_init__(self):
         if self.scenarios < 1:
@@ -59,14 +60,34 @@ class ExperimentConfig:
                 raise ChatsearchError(f"--{name} {getattr(self, name)}: a detector rate lies strictly between 0 and 1")
 
     def digest(self) -> str:
-        d = {k: v for k, v in asdict(self).items() if k != "scenarios"}
+        d = {k: v for k, v in asdict(self).items() if k not in ("scenarios", "scenario_file")}
+        if self.scenario_file:  # keyed by the file's content, not its name
+            d["scenario_file"] = [s.to_dict() for s in _file_scenarios(self.scenario_file)]
         return hashlib.sha256(json.dumps({**d, "v": EXPERIMENT_VERSION}, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def scenario_list(cfg: ExperimentConfig):
+    if cfg.scenario_file:
+        return _file_scenarios(cfg.scenario_file)[:cfg.scenarios]
     regions = list_regions()
     return [random_scenario(regions[k % len(regions)], cfg.seed * 100_000 + k, n_cameras=cfg.cameras)
             for k in range(cfg.scenarios)]
+
+
+_FILES: dict = {}
+
+
+def _file_scenarios(path: str):
+    """A scenario file, loaded and validated once per process (``ScenarioError`` if bad)."""
+    from chatsearch.sim.scenario import load_scenarios
+
+    try:
+        key = (path, hashlib.sha256(Path(path).read_bytes()).hexdigest())
+    except OSError:
+        key = (path, None)  # load_scenarios says what is wrong with it
+    if key not in _FILES:
+        _FILES[key] = load_scenarios(path)
+    return _FILES[key]
 
 
 _PARTS: dict = {}  # parser and grounder per worker process, loaded once
@@ -97,7 +118,8 @@ def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
     from chatsearch.sim.operator import SimulatedOperator, Speaker
 
     regions = list_regions()
-    scen = random_scenario(regions[index % len(regions)], cfg.seed * 100_000 + index, n_cameras=cfg.cameras)
+    scen = (_file_scenarios(cfg.scenario_file)[index] if cfg.scenario_file else
+            random_scenario(regions[index % len(regions)], cfg.seed * 100_000 + index, n_cameras=cfg.cameras))
     world = World(scen, Detector(tpr=cfg.tpr, tnr=cfg.tnr))
     out = {"scenario": index, "map": scen.map_name}
     said_yes: dict = {}  # the operator's judgements on this map, shared by its two modes
