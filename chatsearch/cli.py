@@ -454,26 +454,39 @@ def _default_grounder(name: str | None):
         return get_grounder("expert")
 
 
-def _session_parts(args):
+def _session_parts(args, grounder: str | None = None):
     from chatsearch.parse.base import get_parser
 
     kw = {"model_path": args.llm} if args.parser == "llm" and args.llm else {}
-    return get_parser(args.parser, **kw), _default_grounder(args.grounder)
+    return get_parser(args.parser, **kw), _default_grounder(args.grounder or grounder)
+
+
+def _check_session_args(args) -> None:
+    if args.seed < 0:
+        raise ChatsearchError(f"--seed {args.seed}: give a seed of 0 or more")
+    if getattr(args, "steps", 0) < 0:
+        raise ChatsearchError(f"--steps {args.steps}: give 0 or more robot steps per sentence")
+    if not 0.0 <= getattr(args, "epsilon", 0.05) <= 1.0:
+        raise ChatsearchError(f"--epsilon {args.epsilon}: human reliability mixing lies in [0, 1]")
+    if getattr(args, "interval", 1) < 1:
+        raise ChatsearchError(f"--interval {args.interval}: the operator needs at least 1 step between sentences")
+    if getattr(args, "max_steps", 1) < 1:
+        raise ChatsearchError(f"--max-steps {args.max_steps}: give at least 1 step")
 
 
 def _chat(args) -> int:
     import time as _time
+    from pathlib import Path
 
     from rich.console import Console
 
     from chatsearch.paths import cache_dir
     from chatsearch.sim.scenario import random_scenario
-    from chatsearch.sim.session import SearchSession, SessionLog
+    from chatsearch.sim.session import SearchSession, SessionLog, read_log
     from chatsearch.ui.chat import ChatLoop
     from chatsearch.world.regions import DEFAULT_MAP
 
-    if args.steps < 0:
-        raise ChatsearchError(f"--steps {args.steps}: give 0 or more robot steps per sentence")
+    _check_session_args(args)
     if args.script and args.script != "-":
         try:
             lines = open(args.script, encoding="utf-8", errors="replace").read().splitlines()
@@ -481,32 +494,40 @@ def _chat(args) -> int:
             raise ChatsearchError(f"cannot read the script {args.script}: {e.strerror or e}") from None
     else:
         lines = None
-    parser, grounder = _session_parts(args)
+    header = read_log(args.resume)[0] if args.resume else None  # a corrupt log stops here, untouched
+    parser, grounder = _session_parts(args, header.get("grounder") if header else None)
     log_path = args.log or args.resume or str(cache_dir() / "sessions" / _time.strftime("chat-%Y%m%d-%H%M%S.jsonl"))
     if args.resume:
-        from chatsearch.sim.session import read_log
-
-        read_log(args.resume)  # a corrupt log stops here, before anything is appended to it
-        log = SessionLog(log_path)
-        session = SearchSession.resume(args.resume, parser, grounder, log=log)
-        if log_path != args.resume:
-            log.write(session.header())
+        session = SearchSession.resume(args.resume, parser, grounder)
+        same = Path(log_path).resolve() == Path(args.resume).resolve()
+        if not same:  # a new log starts with everything the old one holds
+            try:
+                Path(log_path).parent.mkdir(parents=True, exist_ok=True)
+                Path(log_path).write_text(Path(args.resume).read_text(encoding="utf-8"), encoding="utf-8")
+            except OSError as e:
+                raise ChatsearchError(f"cannot write the session log {log_path}: {e.strerror or e}") from None
+        session.log = SessionLog(log_path)
     else:
+        spec = args.map or DEFAULT_MAP
+        if Path(spec).is_file():  # the log names the file so a resume elsewhere finds it
+            spec = str(Path(spec).resolve())
         log = SessionLog(log_path)
-        scen = random_scenario(args.map or DEFAULT_MAP, args.seed)
+        scen = random_scenario(spec, args.seed)
         session = SearchSession(scen, parser, grounder, epsilon=args.epsilon, policy=args.policy, seed=args.seed,
                                 log=log)
         log.write(session.header())
     interactive = lines is None and args.script != "-" and sys.stdin.isatty()
     con = Console()
-    print(f"session log: {log_path}" + (f" (resumed at step {session.step})" if args.resume else ""),
-          file=sys.stderr)
+    print(f"session log: {log_path}" + (f" (resumed at step {session.step}; scenario and settings from the log)"
+                                        if args.resume else ""), file=sys.stderr)
     loop = ChatLoop(session, con, steps_per_sentence=args.steps, live=interactive and con.is_terminal)
     if interactive:
         loop.run_interactive(cache_dir() / "chat_history")
     else:
+        if lines is None:
+            sys.stdin.reconfigure(errors="replace")  # a binary paste must not end the session
         loop.run_script(lines if lines is not None else (ln.rstrip("\n") for ln in sys.stdin))
-    log.close()
+    session.log.close()
     return 0
 
 
@@ -523,6 +544,7 @@ def _demo(args) -> int:
     from chatsearch.ui.chat import ChatLoop
     from chatsearch.world.regions import DEFAULT_MAP
 
+    _check_session_args(args)
     parser, grounder = _session_parts(args)
     scen = random_scenario(DEFAULT_MAP, args.seed)
     session = SearchSession(scen, parser, grounder, policy=args.policy, seed=args.seed)

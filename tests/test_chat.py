@@ -147,6 +147,28 @@ def test_corrupt_log_names_the_line(parts, tmp_path):
         read_log(path)
 
 
+def test_cli_resume_into_another_log_keeps_the_history(tmp_path, capsys):
+    first, second = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
+    script = tmp_path / "s.txt"
+    script.write_text("the bag is near building 5\n/step 4\n")
+    assert main(["chat", "--grounder", "expert", "--script", str(script), "--log", str(first), "--steps", "3"]) == 0
+    a = SearchSession.resume(first, *_parts_cached())
+    script.write_text("/step 2\n")
+    assert main(["chat", "--resume", str(first), "--log", str(second), "--script", str(script)]) == 0
+    b = SearchSession.resume(second, *_parts_cached())
+    assert b.step == a.step + 2 and len(b.sentences) == 1
+    assert first.read_text() in second.read_text()  # the old log is untouched and fully copied
+    capsys.readouterr()
+    assert main(["chat", "--resume", str(first), "--grounder", "fplgn", "--script", str(script)]) == 2
+    assert "resume with --grounder expert" in capsys.readouterr().err
+
+
+def _parts_cached(cache={}):
+    if not cache:
+        cache["p"] = (RuleParser(), ExpertGrounder.load())
+    return cache["p"]
+
+
 def test_cli_bad_logs_exit_2(tmp_path, capsys):
     bad = tmp_path / "bad.jsonl"
     bad.write_text('{"type": "session"}\n')
@@ -155,6 +177,15 @@ def test_cli_bad_logs_exit_2(tmp_path, capsys):
     assert len(err) == 1 and "bad.jsonl line 1" in err[0]
     assert main(["chat", "--log", "/dev/null/x.jsonl", "--grounder", "expert", "--script", os.devnull]) == 2
     assert "cannot write the session log" in capsys.readouterr().err
+    bad.write_text('{"type": "session", "version": 1, "scenario": {"map_name": "x", "target": [1, 1], '
+                   '"start": [2, 2]}, "epsilon": 0.05, "policy": "mass", "seed": Infinity}\n')
+    assert main(["chat", "--resume", str(bad), "--grounder", "expert", "--script", os.devnull]) == 2
+    assert "line 1: malformed session record" in capsys.readouterr().err
+    for args in (["chat", "--seed", "-1"], ["chat", "--epsilon", "2"], ["demo", "--interval", "0"],
+                 ["experiment", "--seed", "-1"]):
+        assert main(args + ["--grounder", "expert"]) == 2, args
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("chatsearch: --"), err
 
 
 def test_cli_script_with_default_grounder(tmp_path, capsys):
@@ -205,7 +236,9 @@ def test_real_chat_in_a_pseudo_terminal(tmp_path):
         got = _read_until(master, b"entropy now")
         assert b"understood" in got
         _read_until(master, b"operator>")
-        os.write(master, b"\x03")  # Ctrl-C cancels the line, the session goes on
+        os.write(master, b"the bag is near building 5")
+        time.sleep(0.5)
+        os.write(master, b"\x03")  # Ctrl-C cancels the half-typed line, the session goes on
         os.write(master, b"/bogus\r")
         assert b"unknown command" in _read_until(master, b"unknown command")
         _read_until(master, b"operator>")
@@ -228,15 +261,18 @@ def test_screen_fits_the_terminal_and_explains_its_glyphs(parts, width, no_color
     s = new_session(parts)
     s.say("the bag is near building 3")
     list(s.steps(5))
-    out = io.StringIO()
-    Console(file=out, width=width, no_color=no_color, force_terminal=not no_color,
-            color_system=None if no_color else "truecolor").print(SearchScreen(s))
-    text = out.getvalue()
-    plain = [ln for ln in text.splitlines()] if no_color else []
-    assert all(len(ln) <= width for ln in plain)
-    assert "R robot" in text and "MAP" in text and "entropy" in text and "building 3" in text
+    con = Console(file=io.StringIO(), width=width, no_color=no_color, force_terminal=not no_color,
+                  color_system=None if no_color else "truecolor", record=True)
+    con.print(SearchScreen(s))
+    text = con.export_text()
+    lines = text.splitlines()
+    assert all(len(ln) <= width for ln in lines)
+    legend = next(i for i, ln in enumerate(lines) if ln.startswith("legend"))
+    drawn = "\n".join(lines[:legend])  # the map itself (and the panel beside it when wide)
+    assert "R" in drawn and "C" in drawn  # the robot, and the camera that sees the bag
+    assert "R robot" in text and "entrance" in text and "building 3" in text and "entropy" in text
     if no_color:
-        assert "R" in "".join(plain[:60]) and "\x1b[" not in text
+        assert "o planned path" in text and "' marks what they see" in text and "e" in drawn
 
 
 def test_contradiction_is_explained_and_fuses_nothing(parts):

@@ -105,7 +105,8 @@ def test_experiment_on_a_local_ray_instance(tmp_path):
     pytest.importorskip("ray", reason="Ray is part of the test install (pip install -e .[test,ray])")
     from chatsearch.sim.experiment import ExperimentConfig, run_experiment
 
-    cfg = ExperimentConfig(scenarios=2, modes=("robot-only", "uninformed"), step_limit=300)
+    cfg = ExperimentConfig(scenarios=2, modes=("human-robot", "robot-only", "uninformed"), step_limit=300,
+                           grounder="expert")
     here = list(run_experiment(cfg, root=tmp_path / "here"))[-1]["results"]
     on_ray = list(run_experiment(cfg, workers=2, root=tmp_path / "ray", ray_address="local"))[-1]["results"]
     assert on_ray == here and len(list((tmp_path / "ray").glob("scenario-*.json"))) == 2

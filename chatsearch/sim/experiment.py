@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from itertools import combinations
@@ -16,7 +17,7 @@ import numpy as np
 from scipy import stats
 
 from chatsearch.errors import ChatsearchError
-from chatsearch.paths import cache_dir
+from chatsearch.paths import cache_dir, models_dir
 from chatsearch.fusion.detector import Detector
 from chatsearch.sim.episode import MODES, POLICIES, STEP_LIMIT, World, run_episode
 from chatsearch.sim.scenario import N_CAMERAS, random_scenario
@@ -49,6 +50,10 @@ class ExperimentConfig:
             raise ChatsearchError(f"unknown mode(s) {', '.join(bad)}; use: {', '.join(MODES)}")
         if self.policy not in POLICIES:
             raise ChatsearchError(f"--policy {self.policy}: use one of {', '.join(POLICIES)}")
+        if self.seed < 0:
+            raise ChatsearchError(f"--seed {self.seed}: give a seed of 0 or more")
+        if self.interval < 1:
+            raise ChatsearchError(f"interval {self.interval}: the operator needs at least 1 step between sentences")
         if self.cameras < 0:
             raise ChatsearchError(f"--cameras {self.cameras}: give 0 or more cameras")
         if self.step_limit < 1:
@@ -61,6 +66,9 @@ class ExperimentConfig:
 
     def digest(self) -> str:
         d = {k: v for k, v in asdict(self).items() if k not in ("scenarios", "scenario_file")}
+        weights = models_dir() / f"{self.grounder}.safetensors"
+        if weights.is_file():  # retrained weights must not reuse old results
+            d["weights"] = hashlib.sha256(weights.read_bytes()).hexdigest()
         if self.scenario_file:  # keyed by the file's content, not its name
             d["scenario_file"] = [s.to_dict() for s in _file_scenarios(self.scenario_file)]
         return hashlib.sha256(json.dumps({**d, "v": EXPERIMENT_VERSION}, sort_keys=True).encode()).hexdigest()[:12]
@@ -100,6 +108,8 @@ def _parts(cfg: ExperimentConfig):
     key = (cfg.parser, cfg.grounder)
     if key not in _PARTS:
         _PARTS[key] = (get_parser(cfg.parser), get_grounder(cfg.grounder))
+    if "torch" in sys.modules:  # one thread wherever it runs: identical likelihoods, whatever the worker
+        sys.modules["torch"].set_num_threads(1)
     return _PARTS[key]
 
 
@@ -114,7 +124,9 @@ def _worker_init() -> None:
 
 
 def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
-    """Every mode of scenario ``index``: {"scenario", "map", mode: {"steps", "found", ...}}."""
+    """Every mode of scenario ``index``: {"scenario", "map", mode: {"steps", "found", ...}}.
+    Runs torch on one thread wherever it runs (in-process, pool, Ray), so a learned grounder
+    gives bit-identical likelihoods and the cached results never depend on the worker."""
     from chatsearch.sim.operator import SimulatedOperator, Speaker
 
     regions = list_regions()

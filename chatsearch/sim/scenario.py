@@ -131,7 +131,7 @@ def random_scenario(map_name: str, seed: int, n_cameras: int = N_CAMERAS, camera
         x, y = grid.cell_to_world(r, c)
         cams.append(Camera(round(float(x), 2), round(float(y), 2), round(float((away + rng.uniform(-60, 60) + 180.0) % 360.0 - 180.0), 1),
                            range_m=camera_range_m))
-    return Scenario(m.name, (round(float(tx), 2), round(float(ty), 2)),
+    return Scenario(map_name, (round(float(tx), 2), round(float(ty), 2)),
                     tuple(round(float(v), 2) for v in grid.cell_to_world(*s)), tuple(cams), seed)
 
 

@@ -99,12 +99,20 @@ def read_log(path: str | Path) -> tuple[dict, list[dict]]:
                            f"{', '.join(RECORD_TYPES)})")
         try:
             _check_record(rec, first=not recs)
-        except (KeyError, TypeError, ValueError) as e:
+        except (KeyError, TypeError, ValueError, OverflowError) as e:
             raise LogError(f"{path} line {n}: malformed {rec['type']} record ({e})") from None
         recs.append(rec)
     if not recs:
         raise LogError(f"{path} is empty; it is not a session log")
     return recs[0], recs[1:]
+
+
+def _want(value, kind, what: str):
+    ok = isinstance(value, kind) and not isinstance(value, bool) if kind in (int, float, (int, float)) \
+        else isinstance(value, kind)
+    if not ok or (isinstance(value, float) and not np.isfinite(value)):
+        raise ValueError(f"{what} must be {getattr(kind, '__name__', 'a number')}, got {value!r}")
+    return value
 
 
 def _check_record(rec: dict, first: bool) -> None:
@@ -114,16 +122,22 @@ def _check_record(rec: dict, first: bool) -> None:
         if rec.get("version") != LOG_VERSION:
             raise ValueError(f"log version {rec.get('version')!r}, this chatsearch reads {LOG_VERSION}")
         Scenario.from_dict(rec["scenario"])
-        float(rec["epsilon"]), str(rec["policy"]), int(rec["seed"])
+        eps = _want(rec["epsilon"], (int, float), "epsilon")
+        if not 0.0 <= eps <= 1.0:
+            raise ValueError(f"epsilon {eps} outside [0, 1]")
+        if rec["policy"] not in POLICIES:
+            raise ValueError(f"policy {rec['policy']!r} is not one of {', '.join(POLICIES)}")
+        if _want(rec["seed"], int, "seed") < 0:
+            raise ValueError("seed must be 0 or more")
     elif rec["type"] == "sentence":
-        str(rec["text"])
-        [Observation.from_dict(o) for o in rec["observations"]]
-        bool(rec["fused"])
+        _want(rec["text"], str, "text")
+        _want(rec["fused"], bool, "fused")
+        [Observation.from_dict(o) for o in _want(rec["observations"], list, "observations")]
     elif rec["type"] == "step":
-        int(rec["step"]), bool(rec["detected"])
+        _want(rec["step"], int, "step"), _want(rec["detected"], bool, "detected")
         for key in ("cell", "to"):
-            r, c = rec[key]
-            int(r), int(c)
+            r, c = _want(rec[key], list, key)
+            _want(r, int, key), _want(c, int, key)
 
 
 @dataclass
@@ -196,6 +210,8 @@ class SearchSession:
         from chatsearch.ground.base import observation_likelihood
 
         t0 = time.perf_counter()
+        if not self.world.map.buildings:
+            return 0.0
         b = self.world.map.buildings[0]
         observation_likelihood(self.grounder, Observation(self.target, "near", b.id), self.world.map, self.world.grid)
         return time.perf_counter() - t0
@@ -337,8 +353,12 @@ class SearchSession:
     @classmethod
     def resume(cls, path: str | Path, parser, grounder, log: SessionLog | None = None) -> "SearchSession":
         """Rebuild the session a log describes (its scenario and settings), replay it, and keep
-        appending to ``log``."""
+        appending to ``log``. ``grounder`` must be the one the log was made with."""
         header, recs = read_log(path)
+        logged = header.get("grounder")
+        if logged and getattr(grounder, "name", logged) != logged:
+            raise LogError(f"{path} was grounded with {logged!r}, not {grounder.name!r}; resume with "
+                           f"--grounder {logged} so the replay reaches the same belief")
         scen = Scenario.from_dict(header["scenario"])
         s = cls(scen, parser, grounder, epsilon=float(header["epsilon"]), policy=str(header["policy"]),
                 seed=int(header["seed"]), target=str(header.get("target", "bag")))
@@ -364,7 +384,6 @@ class SearchSession:
                     s._recompute()
             elif t == "reset":
                 s._clear()
-        s._recompute() if s.sentences or s.step else None
-        s._replan = True
+        s._replan = True  # the replay applied every update in order: the belief is the original's
         s.log = log
         return s

@@ -34,12 +34,12 @@ building 8"; the robot fuses it and searches. Commands:
   /quit         leave (Ctrl-D too); the log keeps everything
 """
 COMMANDS = ("/run", "/step", "/undo", "/why", "/map", "/reset", "/help", "/quit")
-MAX_LINE = 10_000  # longer lines are cut before parsing (the parser refuses above its own limit)
 
 
 def clean_line(line: str) -> str:
-    """Drop control characters (binary paste) and trailing newline; keep printable text."""
-    return "".join(ch for ch in line[:MAX_LINE] if ch.isprintable() or ch == " ").strip()
+    """Tabs to spaces, other control characters (a binary paste) dropped, ends trimmed; the
+    parser refuses what is still too long, with its limit."""
+    return "".join(ch if ch.isprintable() else " " if ch in "\t\r\n" else "" for ch in line).strip()
 
 
 class ChatLoop:
@@ -77,11 +77,15 @@ class ChatLoop:
             self.con.print(self.found_message())
             return
         if self.live:
-            with Live(self.screen(), console=self.con, refresh_per_second=12, transient=False) as live:
-                for step in s.steps(n):
-                    if step % self.frame_every == 0 or s.found:
-                        live.update(self.screen())
-                live.update(self.screen())
+            try:
+                with Live(self.screen(), console=self.con, refresh_per_second=12, transient=False) as live:
+                    for step in s.steps(n):
+                        if step % self.frame_every == 0 or s.found:
+                            live.update(self.screen())
+                    live.update(self.screen())
+            except KeyboardInterrupt:  # Ctrl-C stops the robot, not the session
+                self.con.print(f"stopped at step {s.step}")
+                return
         else:
             before = s.step
             for _ in s.steps(n):
@@ -202,10 +206,14 @@ class ChatLoop:
         from prompt_toolkit.history import FileHistory, InMemoryHistory
 
         words = list(COMMANDS) + list(RELATIONS) + sorted(self.s.ctx.landmarks) + [self.s.target]
-        try:
-            history = FileHistory(str(history_file)) if history_file else InMemoryHistory()
-        except OSError:
-            history = InMemoryHistory()
+        class _SafeHistory(FileHistory):  # an unwritable history file must not end the session
+            def store_string(self, string: str) -> None:
+                try:
+                    super().store_string(string)
+                except OSError:
+                    pass
+
+        history = _SafeHistory(str(history_file)) if history_file else InMemoryHistory()
         ps = PromptSession(history=history, completer=WordCompleter(words, sentence=True, ignore_case=True))
         self.start()
         while True:

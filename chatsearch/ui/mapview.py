@@ -25,6 +25,7 @@ GLYPHS = {EMPTY: " ", ROAD: ".", BUILDING: "#", ENTRANCE: "e"}
 BG = "#1c1c1c"
 ROAD_COLOUR = "#6c6c6c"
 ENTRANCE_COLOUR = "#ffd700"
+ROAD_TINT = (128, 128, 128)
 BUILDING_COLOURS = ("#5f87af", "#5faf87", "#af875f", "#875faf", "#af5f5f", "#5fafaf")
 
 
@@ -123,7 +124,9 @@ class MapView:
         b = idx > 0
         pad = np.pad(b, 1, constant_values=False)
         interior = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
+        cls[road > 0] = ROAD  # drawn as a grey tint of the heat (colour only)
         cls[b & ~interior] = BUILDING
+        cls[ent > 0] = ENTRANCE
         return cls, idx
 
     def labels(self, grid: Grid, rows: int) -> dict[tuple[int, int], str]:
@@ -185,9 +188,13 @@ class MapView:
                 elif heat is not None:
                     if label or max(top, bot) == BUILDING:
                         line.append(label or "#")
+                    elif ENTRANCE in (top, bot):
+                        line.append("e")
                     else:
                         v = max(heat[north, c], heat[south, c])
-                        line.append(HEAT_GLYPHS[min(int(v * len(HEAT_GLYPHS)), len(HEAT_GLYPHS) - 1)])
+                        k = min(int(v * len(HEAT_GLYPHS)), len(HEAT_GLYPHS) - 1)
+                        seen = shade is not None and (shade[north, c] or shade[south, c])
+                        line.append("'" if seen and k <= 1 else HEAT_GLYPHS[k])
                 else:
                     line.append(label or GLYPHS[max(top, bot)])
             yield line
@@ -198,9 +205,14 @@ class MapView:
                 for v in np.linspace(0, 1, 12):
                     legend.append(" ", Style(bgcolor=heat_colour(v)))
                 legend.append(f" 0 .. {top:.3g}   ")
-                legend.append("  ", Style(bgcolor=BUILDING_COLOURS[0])).append(" building outline (number = id)")
+                legend.append("  ", Style(bgcolor=BUILDING_COLOURS[0])).append(" building outline (number = id)  ")
+                legend.append("  ", Style(bgcolor=_tint(heat_colour(0.0), ROAD_TINT, 0.45))).append(" road  ")
+                legend.append("  ", Style(bgcolor=ENTRANCE_COLOUR)).append(" entrance")
+                if self.shade is not None:
+                    legend.append("  ").append("  ", Style(bgcolor=_tint(heat_colour(0.0)))).append(" camera view")
             else:
-                legend = Text(f"legend: '{HEAT_GLYPHS}' = 0 .. {top:.3g} (low to high)   # building outline (number = id)")
+                legend = Text(f"legend: '{HEAT_GLYPHS}' = 0 .. {top:.3g} (low to high)   # building outline (number = id)"
+                              "   e entrance" + ("   ' camera view, near zero" if self.shade is not None else ""))
         elif colour:
             legend = Text("legend: ")
             legend.append("  ", Style(bgcolor=BUILDING_COLOURS[0])).append(" building (number = id)  ")
@@ -220,6 +232,10 @@ class MapView:
     def _colour(kind: int, bidx: int, heat: float | None = None, highlight: int | None = None) -> str:
         if kind == BUILDING and highlight is not None and int(bidx) == highlight:
             return "#ffffff"
+        if heat is not None and kind == ENTRANCE:
+            return ENTRANCE_COLOUR
+        if heat is not None and kind == ROAD:
+            return _tint(HEAT_LUT[int(heat * 255.0 + 0.5)], ROAD_TINT, 0.45)
         if heat is not None and kind != BUILDING:
             return HEAT_LUT[int(heat * 255.0 + 0.5)]
         if kind == BUILDING:

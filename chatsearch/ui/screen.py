@@ -14,14 +14,18 @@ from rich.text import Text
 from chatsearch.ui.mapview import MapView
 
 PANEL_WIDTH = 38
-ROBOT, PATH, MAP_EST, TARGET, CAMERA = "R", "·", "X", "B", "c"
-MARK_LEGEND = (f"{ROBOT} robot   {PATH} planned path   {MAP_EST} most likely cell (MAP)   "
-               f"{CAMERA} security camera (tinted: what it sees)   {TARGET} the bag, where a camera sees it")
+ROBOT, PATH, MAP_EST, TARGET, CAMERA, CAMERA_SEES = "R", "·", "X", "B", "c", "C"
 
 
-def _no_color_path(glyph: str, console: Console) -> str:
-    return "o" if (console.no_color or console.color_system is None or not console.encoding.startswith("utf")) \
-        else glyph
+def _plain(console: Console) -> bool:
+    return console.no_color or console.color_system is None or not console.encoding.lower().startswith("utf")
+
+
+def mark_legend(console: Console) -> str:
+    path = "o" if _plain(console) else PATH
+    view = "' marks what they see" if _plain(console) else "tinted: what they see"
+    return (f"{ROBOT} robot   {path} planned path   {MAP_EST} most likely cell (MAP)   {CAMERA} security camera "
+            f"({view})   {CAMERA_SEES} a camera that sees the bag   {TARGET} the bag, where a camera sees it")
 
 
 class SearchScreen:
@@ -39,8 +43,8 @@ class SearchScreen:
         marks = []
         seeing = s.cameras_seeing_target()
         for k, cam in enumerate(s.scenario.cameras, 1):
-            marks.append((cam.x, cam.y, str(k)[-1] if k in seeing else CAMERA, "#5fd7ff"))
-        dot = _no_color_path(PATH, console)
+            marks.append((cam.x, cam.y, CAMERA_SEES if k in seeing else CAMERA, "#5fd7ff"))
+        dot = "o" if _plain(console) else PATH
         for r, c in s.planned_path()[::2]:
             x, y = g.cell_to_world(r, c)
             marks.append((float(x), float(y), dot, "#87ff87"))
@@ -57,7 +61,7 @@ class SearchScreen:
         heat = s.belief.posterior if self.heat is None else self.heat
         return MapView(w.map, max_width=width, title=False, heat=heat, heat_grid=g,
                        heat_max=None if self.heat is None else 1.0, marks=marks, shade=shade,
-                       legend_extra=MARK_LEGEND, caption=self.caption)
+                       legend_extra=mark_legend(console), caption=self.caption)
 
     def panel(self) -> Panel:
         s = self.s
