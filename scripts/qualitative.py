@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import shapely
 
 from chatsearch.errors import ChatsearchError
 from chatsearch.ground.base import get_grounder

@@ -4,7 +4,6 @@ the session log and resume, bad input, and the real chat in a pseudo-terminal.""
 from __future__ import annotations
 
 import io
-import json
 import os
 import select
 import subprocess

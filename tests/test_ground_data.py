@@ -10,9 +10,8 @@ from chatsearch.ground.data import (CSV_COLUMNS, CrowdFileError, DataConfig, Poi
                                     simulate_crowd, synthetic_stage)
 from chatsearch.ground.expert import ExpertGrounder
 from chatsearch.ground.geometry import LandmarkFeatures
-from chatsearch.vocab import RELATIONS, Observation
+from chatsearch.vocab import RELATIONS
 from chatsearch.world.regions import list_regions, load_map, load_region
-from chatsearch.world.types import Grid
 
 
 

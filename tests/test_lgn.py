@@ -1,6 +1,5 @@
 """FP-LGN / C-LGN: shapes, gradients, the split head, a tiny training run, weight files, grounder."""
 
-import json
 
 import numpy as np
 import pytest

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-import shapely
 from shapely.geometry import Point
 
 from chatsearch.errors import UnknownLandmark
