@@ -205,8 +205,9 @@ class SearchSession:
         return float(x), float(y)
 
     def warm_up(self) -> float:
-        """Ground one throw-away observation so the first sentence does not pay for loading
-        the grounder (weights, first forward pass); returns the seconds it took."""
+        """Ground and parse one throw-away observation so the first sentence does not pay for
+        loading the grounder (weights, first forward pass) or the parser's prompt; returns the
+        seconds it took. Nothing is fused or logged."""
         from chatsearch.ground.base import observation_likelihood
 
         t0 = time.perf_counter()
@@ -214,6 +215,7 @@ class SearchSession:
             return 0.0
         b = self.world.map.buildings[0]
         observation_likelihood(self.grounder, Observation(self.target, "near", b.id), self.world.map, self.world.grid)
+        self.parser.parse(f"the {self.target} is near {b.id}", self.ctx)  # an LLM parser fills its prompt cache
         return time.perf_counter() - t0
 
     # -- the operator ----------------------------------------------------------------------
