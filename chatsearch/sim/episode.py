@@ -25,6 +25,7 @@ seen and keeps that goal until it has seen it).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -142,14 +143,10 @@ def run_episode(world: World, mode: str, rng: np.random.Generator,
                     pass
         if mode == "uninformed":  # keeps its goal until it has seen it (no dithering at walls)
             new_goal = goal if goal is not None and path and not seen[goal] else _nearest_unseen(world, seen, cell)
-        elif policy == "map":
-            new_goal = belief.map_estimate()
-        elif changed or not path or step - last_goal_step >= GOAL_EVERY or goal is None:
-            new_goal, last_goal_step = mass_goal(belief.posterior, world.reachable, cell), step
         else:
-            new_goal = goal
-        if goal is None or not path or (new_goal != goal and np.hypot(new_goal[0] - goal[0], new_goal[1] - goal[1])
-                                         * world.grid.cell > REPLAN_M):
+            new_goal, last_goal_step = next_goal(policy, belief, world.reachable, cell, goal, path, step,
+                                                 last_goal_step, changed)
+        if needs_replan(goal, new_goal, path, world.grid.cell):
             goal = new_goal
             path = (world.planner.plan(cell, goal) or [cell])[1:]
         if path:
@@ -162,6 +159,23 @@ def run_episode(world: World, mode: str, rng: np.random.Generator,
         step += 1
     res.steps = step_limit
     return res
+
+
+def next_goal(policy: str, belief: Belief, reachable: np.ndarray, cell, goal, path, step: int, goal_step: int,
+              fresh: bool) -> tuple[tuple[int, int], int]:
+    """(goal, step it was chosen) under ``policy``: ``map`` every step; ``mass`` every
+    ``GOAL_EVERY`` steps, when the path ran out, or when ``fresh`` (a sentence was fused)."""
+    if policy == "map":
+        return belief.map_estimate(), goal_step
+    if fresh or not path or step - goal_step >= GOAL_EVERY or goal is None:
+        return mass_goal(belief.posterior, reachable, cell), step
+    return goal, goal_step
+
+
+def needs_replan(goal, new_goal, path, cell_m: float) -> bool:
+    """Re-plan when there is no goal or path yet, or the goal moved more than ``REPLAN_M``."""
+    return goal is None or not path or (new_goal != goal and math.hypot(new_goal[0] - goal[0],
+                                                                        new_goal[1] - goal[1]) * cell_m > REPLAN_M)
 
 
 def mass_goal(p: np.ndarray, reachable: np.ndarray, cell: tuple[int, int], cell_m: float = 1.0) -> tuple[int, int]:

@@ -30,7 +30,7 @@ import numpy as np
 from chatsearch.errors import ChatsearchError
 from chatsearch.fusion.belief import Belief, ZeroEvidence, human_likelihood, normalize
 from chatsearch.fusion.detector import Detector
-from chatsearch.sim.episode import GOAL_EVERY, POLICIES, REPLAN_M, STEP_LIMIT, World, mass_goal
+from chatsearch.sim.episode import GOAL_EVERY, POLICIES, STEP_LIMIT, World, needs_replan, next_goal
 from chatsearch.sim.scenario import Scenario
 from chatsearch.vocab import Observation
 
@@ -336,14 +336,9 @@ class SearchSession:
 
     def _plan(self) -> None:
         w = self.world
-        if self.policy == "map":
-            new = self.belief.map_estimate()
-        elif self._replan or not self.path or self.step - self._goal_step >= GOAL_EVERY or self.goal is None:
-            new, self._goal_step = mass_goal(self.belief.posterior, w.reachable, self.cell), self.step
-        else:
-            new = self.goal
-        moved = self.goal is not None and np.hypot(new[0] - self.goal[0], new[1] - self.goal[1]) * w.grid.cell > REPLAN_M
-        if self.goal is None or not self.path or moved or self._replan:
+        new, self._goal_step = next_goal(self.policy, self.belief, w.reachable, self.cell, self.goal, self.path,
+                                         self.step, self._goal_step, self._replan)
+        if needs_replan(self.goal, new, self.path, w.grid.cell) or self._replan:
             self.goal = new
             self.path = (w.planner.plan(self.cell, new) or [self.cell])[1:]
         self._replan = False
