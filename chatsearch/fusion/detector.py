@@ -94,17 +94,17 @@ class RayTable:
         t = np.linspace(0.0, 1.0, k, endpoint=False)[1:, None]
         px, py = t * X[inside][None, :], t * Y[inside][None, :]
         r, c = g.world_to_cell(px, py)
-        self.sr, self.sc = r - n, c - n
-        self.own = (self.sr == self.dr[None, :]) & (self.sc == self.dc[None, :])
+        sr, sc = r - n, c - n  # the cells each sample point of each ray falls in
+        own = (sr == self.dr[None, :]) & (sc == self.dc[None, :])  # a ray's own target cell never blocks it
         self.n = n
         # the same test as a sparse matrix: crossings[j] = number of blocked cells ray j passes
         # (its own target cell excluded), = rays @ window of the blocked mask, flattened
         side = 2 * n + 1
-        j = np.broadcast_to(np.arange(self.sr.shape[1]), self.sr.shape)[~self.own]
-        w = ((self.sr + n) * side + (self.sc + n))[~self.own]
+        j = np.broadcast_to(np.arange(sr.shape[1]), sr.shape)[~own]
+        w = ((sr + n) * side + (sc + n))[~own]
         from scipy.sparse import csr_matrix
 
-        rays = csr_matrix((np.ones(len(j), np.float32), (j, w)), shape=(self.sr.shape[1], side * side))
+        rays = csr_matrix((np.ones(len(j), np.float32), (j, w)), shape=(sr.shape[1], side * side))
         rays.sum_duplicates()
         rays.data[:] = 1.0
         self.rays = rays

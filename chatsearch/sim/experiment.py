@@ -113,16 +113,6 @@ def _parts(cfg: ExperimentConfig):
     return _PARTS[key]
 
 
-def _worker_init() -> None:
-    """One torch thread per worker process: the pool already uses every core."""
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:
-        pass
-
-
 def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
     """Every mode of scenario ``index``: {"scenario", "map", mode: {"steps", "found", ...}}.
     Runs torch on one thread wherever it runs (in-process, pool, Ray), so a learned grounder
@@ -215,7 +205,7 @@ def run_experiment(cfg: ExperimentConfig, workers: int = 1, root: Path | None = 
             keep(k, run_scenario(cfg, k))
             yield {"event": "scenario", "done": len(results), "total": cfg.scenarios, "result": results[k]}
     else:
-        with ProcessPoolExecutor(workers, initializer=_worker_init) as pool:
+        with ProcessPoolExecutor(workers) as pool:
             futs = {pool.submit(run_scenario, cfg, k): k for k in todo}
             for f in as_completed(futs):
                 keep(futs[f], f.result())

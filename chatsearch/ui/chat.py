@@ -43,10 +43,9 @@ def clean_line(line: str) -> str:
 
 
 class ChatLoop:
-    def __init__(self, session, console: Console, steps_per_sentence: int = 10, live: bool = False,
-                 frame_every: int = 1):
+    def __init__(self, session, console: Console, steps_per_sentence: int = 10, live: bool = False):
         self.s, self.con = session, console
-        self.k, self.live, self.frame_every = steps_per_sentence, live, frame_every
+        self.k, self.live = steps_per_sentence, live
         self.announced: set[int] = set()
 
     # -- output ---------------------------------------------------------------------------
@@ -79,10 +78,8 @@ class ChatLoop:
         if self.live:
             try:
                 with Live(self.screen(), console=self.con, refresh_per_second=12, transient=False) as live:
-                    for step in s.steps(n):
-                        if step % self.frame_every == 0 or s.found:
-                            live.update(self.screen())
-                    live.update(self.screen())
+                    for _ in s.steps(n):
+                        live.update(self.screen())  # rich redraws at most 12 times a second
             except KeyboardInterrupt:  # Ctrl-C stops the robot, not the session
                 self.con.print(f"stopped at step {s.step}")
                 return

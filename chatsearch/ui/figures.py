@@ -9,6 +9,14 @@ import numpy as np
 from chatsearch.world.types import Grid, Map
 
 
+
+def _save(plt, fig, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` and free it."""
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
 def _plt():
     import matplotlib
 
@@ -55,10 +63,7 @@ def likelihood_png(m: Map, grid: Grid, heat: np.ndarray, path: str | Path, title
     if m.attribution:
         fig.text(0.01, 0.005, m.attribution, fontsize=5, color="0.4")
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def nll_histograms_png(nll: dict[str, np.ndarray], path: str | Path, note: str = "") -> Path:
@@ -76,10 +81,7 @@ def nll_histograms_png(nll: dict[str, np.ndarray], path: str | Path, note: str =
     if note:
         fig.suptitle(note, fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def grid_panel_png(m: Map, grid: Grid, rows: list[tuple[str, list[tuple[str, np.ndarray]]]], path: str | Path,
@@ -103,10 +105,7 @@ def grid_panel_png(m: Map, grid: Grid, rows: list[tuple[str, list[tuple[str, np.
                 ax.set_ylabel(row_name, fontsize=9)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def success_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Path, title: str) -> Path:
@@ -122,7 +121,4 @@ def success_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Pa
     ax.legend()
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
