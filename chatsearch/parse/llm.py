@@ -1,99 +1,221 @@
-"""The LLM parser (the default): llama.cpp on a GGUF, decoding held to a GBNF grammar filled
-from the map's landmark dictionary, the scenario's targets and the 14 relations, so every output
-is well-formed JSON that names only things that exist.
+"""The LLM parser (the default): llama.cpp on a GGUF, decoding held to a GBNF grammar built for
+each sentence from the map's landmark dictionary, the scenario's targets and the 14 relations,
+so every output is well-formed and names only things that exist.
 
-Pipeline: deterministic normalisation (``normalize``: case, typos, numbers, building references,
-relation synonyms rewritten to canonical words) -> the prompt of ``prompts/parse.txt`` (its
-few-shot prefix is identical for every sentence, so llama.cpp keeps it in the KV cache) -> a
-grammar-constrained greedy decode -> JSON -> ``Observation`` s. An "unknown" landmark raises
-``UnknownLandmark`` with the closest known names.
+Pipeline (``mode="full"``, the default):
+
+1. deterministic normalisation (``normalize``): case, Unicode, contractions, typos, numbers
+   written as words, building references ("bldg 12", "#12", "b12"), corrections ("building 4,
+   sorry, I mean 5"), relation synonyms rewritten to the canonical words ("beside" -> "next
+   to", "outside" -> "not inside");
+2. the mentions (``mentions.find_mentions``): the relations, landmarks, unknown places and
+   targets the sentence names. They fill the grammar template ``grammars/observations.gbnf``;
+   a sentence that names no relation or no place gives ``[]`` without calling the model;
+3. the chat prompt of ``prompts/parse.txt`` (system message and examples, rendered with the
+   GGUF's own chat template; the examples are normalised like any input). The prefix is the
+   same for every sentence, so llama.cpp keeps it in the KV cache and evaluates only the new
+   sentence;
+4. a greedy decode under the grammar: "bag is not near building 4; bag is behind building 2". The
+   model decides which mentions are observations, their polarity, the landmark each relation
+   belongs to (pronouns) and the target;
+5. the facts become ``Observation`` s; a fact about an unknown place raises ``UnknownLandmark``
+   with the closest known names.
+
+The other modes are the rows of the ablation (``benchmarks/parser_ablation.py``): ``naive`` (a
+JSON few-shot prompt on the raw sentence, the whole map in the grammar), ``raw`` (this prompt
+and answer format, raw sentence, whole map), ``whole-map`` (normalised, whole map).
 """
 
 from __future__ import annotations
 
 import json
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 from rapidfuzz import fuzz, process
 
-from chatsearch.errors import UnknownLandmark
+from chatsearch.errors import ChatsearchError, UnknownLandmark
 from chatsearch.parse.base import ParseContext, check_length, register
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
-from chatsearch.parse.normalize import normalize
+from chatsearch.parse.mentions import Mentions, find_mentions
+from chatsearch.parse.normalize import apply_corrections, canonical_words, normalize
 from chatsearch.paths import ROOT
-from chatsearch.vocab import RELATIONS, SYNONYMS, Observation
+from chatsearch.vocab import RELATIONS, Observation
 
 PROMPT_FILE = ROOT / "prompts" / "parse.txt"
 GRAMMAR_FILE = ROOT / "grammars" / "observations.gbnf"
+NAIVE_PROMPT_FILE = ROOT / "prompts" / "parse_naive.txt"
+NAIVE_GRAMMAR_FILE = ROOT / "grammars" / "observations_naive.gbnf"
+MODES = ("full", "whole-map", "raw", "naive")
+UNKNOWN_PLACE = "unknown place"  # the whole-map grammar's stand-in for a place not on the map
 
-#: synonyms rewritten to the canonical words the prompt uses (longest first)
-_REWRITE = sorted(((p, r, n) for p, (r, n) in SYNONYMS.items() if p != r), key=lambda x: -len(x[0]))
-_REWRITE_RE = re.compile(r"\b(" + "|".join(re.escape(p) for p, _, _ in _REWRITE) + r")\b")
-_REWRITE_MAP = {p: (r, n) for p, r, n in _REWRITE}
-
-
-def canonical_words(t: str) -> str:
-    """"beside" -> "next to", "outside" -> "not inside", "not far from" -> "near", ..."""
-    def rep(m):
-        rel, neg = _REWRITE_MAP[m.group(1)]
-        return ("not " if neg else "") + rel
-    return _REWRITE_RE.sub(rep, t)
+__all__ = ["LlamaParser", "canonical_words", "fill_grammar", "load_prompt", "prepare", "MODES"]
 
 
-def _alts(words) -> str:
-    """GBNF alternatives that emit each word as a JSON string, quotes included."""
-    def lit(w: str) -> str:
-        body = json.dumps(w, ensure_ascii=False)  # "bag" with JSON escapes
-        return '"' + body.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    return " | ".join(lit(w) for w in words)
+class PromptFileError(ChatsearchError):
+    pass
 
 
-def fill_grammar(template: str, ctx: ParseContext) -> str:
-    return (template.replace("{RELATIONS}", _alts(RELATIONS)).replace("{LANDMARKS}", _alts(ctx.landmarks))
-            .replace("{TARGETS}", _alts(ctx.targets)))
+def prepare(text: str, ctx: ParseContext) -> str:
+    """The normalised, canonical text the model reads."""
+    return canonical_words(apply_corrections(normalize(text, ctx.landmarks + ctx.targets)))
+
+
+def _lit(w: str) -> str:
+    """A GBNF string literal for ``w``."""
+    return json.dumps(w, ensure_ascii=False)
+
+
+def _alts(words, quoted: bool = False) -> str:
+    """GBNF alternatives; ``quoted`` emits each word as a JSON string, quotes included."""
+    return " | ".join(_lit(json.dumps(w, ensure_ascii=False)) if quoted else _lit(w) for w in words)
+
+
+def fill_grammar(template: str, ctx: ParseContext, mentions: Mentions | None = None, quoted: bool = False) -> str:
+    """The template with its placeholders filled: from ``mentions`` when given (the
+    per-sentence grammar: one fact per relation phrase), else from the whole context (any
+    number of facts, every relation in either polarity, every landmark)."""
+    if mentions is None:
+        rels = RELATIONS if quoted else RELATIONS + tuple("not " + r for r in RELATIONS)
+        lms, tgs = ctx.landmarks + (() if quoted else (UNKNOWN_PLACE,)), ctx.targets
+        facts = '"none" | fact ( "; " fact )*'
+    else:
+        rels, lms, tgs = mentions.relations, mentions.landmarks + mentions.unknown, mentions.targets
+        facts = ' "; " '.join(f"target {_lit(' is ' + r + ' ')} landmark" for r in rels)
+    return (template.replace("{FACTS}", facts).replace("{RELATIONS}", _alts(rels, quoted))
+            .replace("{LANDMARKS}", _alts(lms, quoted)).replace("{TARGETS}", _alts(tgs, quoted)))
+
+
+@dataclass(frozen=True)
+class Prompt:
+    system: str
+    shots: tuple[tuple[str, str], ...]
+
+
+def load_prompt(path: Path) -> Prompt:
+    """``system:`` / ``user:`` / ``assistant:`` lines; ``#`` starts a comment line."""
+    system, shots, user = None, [], None
+    for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        if not line.strip() or line.startswith("#"):
+            continue
+        role, sep, body = line.partition(": ")
+        if not sep or role not in ("system", "user", "assistant") or (role == "assistant") != (user is not None):
+            raise PromptFileError(f"{path}, line {k}: expected 'system: ...', then 'user: ...' and "
+                                  "'assistant: ...' lines in turn")
+        if role == "system":
+            system = body
+        elif role == "user":
+            user = body
+        else:
+            shots.append((user, body))
+            user = None
+    if system is None or not shots:
+        raise PromptFileError(f"{path}: needs a 'system:' line and at least one user/assistant example")
+    return Prompt(system, tuple(shots))
 
 
 class LlamaParser:
-    """``parse(text, context)`` with a local GGUF model (default: SmolLM2-135M-Instruct)."""
+    """``parse(text, context)`` with a local GGUF model (default: SmolLM2-135M-Instruct).
+
+    ``mode`` picks the pipeline (module docstring); ``n_threads`` the CPU threads of llama.cpp.
+    """
 
     name = "llm"
 
     def __init__(self, model_path: str | Path | None = None, n_threads: int = 2, seed: int = 0,
-                 max_tokens: int = 160):
+                 max_tokens: int = 64, mode: str = "full"):
         from llama_cpp import Llama
 
+        if mode not in MODES:
+            raise ChatsearchError(f"unknown LLM parser mode {mode!r}; use one of: {', '.join(MODES)}")
         self.model_path = str(resolve_gguf(model_path))
         try:
-            self.llm = Llama(model_path=self.model_path, n_ctx=2048, n_threads=n_threads, seed=seed, verbose=False)
+            self.llm = Llama(model_path=self.model_path, n_ctx=2048, n_threads=n_threads, n_threads_batch=n_threads,
+                             seed=seed, verbose=False)
         except (ValueError, RuntimeError) as e:
             raise ModelNotFound(f"{self.model_path}: llama.cpp cannot load it ({e}); is the file complete?") from None
-        self.prompt = PROMPT_FILE.read_text(encoding="utf-8")
-        self.template = GRAMMAR_FILE.read_text(encoding="utf-8")
-        self.max_tokens = max_tokens
+        self.mode = mode
+        naive = mode == "naive"
+        self.prompt = load_prompt(NAIVE_PROMPT_FILE if naive else PROMPT_FILE)
+        self.template = (NAIVE_GRAMMAR_FILE if naive else GRAMMAR_FILE).read_text(encoding="utf-8")
+        self.max_tokens = 160 if naive else max_tokens
+        self._normalise = mode in ("full", "whole-map")
         self._grammars: dict = {}
+        self.calls = 0  # sentences that reached the model (the rest had nothing to ground)
 
-    def grammar(self, ctx: ParseContext):
+    # -- the pieces --------------------------------------------------------------------------
+    def messages(self, text: str, ctx: ParseContext) -> list[dict]:
+        prep = (lambda s: prepare(s, ctx)) if self._normalise else (lambda s: s)
+        msgs = [{"role": "system", "content": self.prompt.system}]
+        for u, a in self.prompt.shots:
+            msgs += [{"role": "user", "content": prep(u)}, {"role": "assistant", "content": a}]
+        return msgs + [{"role": "user", "content": text}]
+
+    def grammar(self, ctx: ParseContext, mentions: Mentions | None = None):
         from llama_cpp import LlamaGrammar
 
-        key = (ctx.landmarks, ctx.targets)
+        key = (ctx.landmarks, ctx.targets, mentions)
         if key not in self._grammars:
-            self._grammars[key] = LlamaGrammar.from_string(fill_grammar(self.template, ctx), verbose=False)
+            if len(self._grammars) > 256:
+                self._grammars.clear()
+            g = fill_grammar(self.template, ctx, mentions, quoted=self.mode == "naive")
+            self._grammars[key] = LlamaGrammar.from_string(g, verbose=False)
         return self._grammars[key]
 
-    def raw(self, text: str, ctx: ParseContext) -> str:
-        """The grammar-constrained completion for already-normalised ``text``."""
-        prompt = self.prompt.replace("{SENTENCE}", text)
-        out = self.llm(prompt, grammar=self.grammar(ctx), max_tokens=self.max_tokens, temperature=0.0,
-                       stop=["<|im_end|>"])
-        return out["choices"][0]["text"]
+    def raw(self, text: str, ctx: ParseContext, mentions: Mentions | None = None) -> str:
+        """The grammar-constrained answer to ``text`` (already normalised when the mode
+        normalises)."""
+        out = self.llm.create_chat_completion(self.messages(text, ctx), grammar=self.grammar(ctx, mentions),
+                                              max_tokens=self.max_tokens, temperature=0.0, seed=0)
+        self.calls += 1
+        return out["choices"][0]["message"]["content"] or ""
 
+    # -- the parser --------------------------------------------------------------------------
     def parse(self, text: str, context: ParseContext) -> list[Observation]:
         check_length(text)
-        t = canonical_words(normalize(text, context.landmarks + context.targets))
+        if not text.strip():
+            return []
+        if self.mode == "naive":
+            return self._from_json(self.raw(text, context), text, context)
+        if self._normalise:
+            t = prepare(text, context)
+            mentions = find_mentions(t, context) if self.mode == "full" else None
+            if mentions is not None and mentions.empty:
+                return []
+        else:
+            t, mentions = text, None
         if not t.strip():
             return []
-        raw = self.raw(t, context)
+        answer = self.raw(t, context, mentions)
+        return self._from_facts(answer, t, context, mentions)
+
+    def _from_facts(self, answer: str, t: str, ctx: ParseContext, mentions: Mentions | None) -> list[Observation]:
+        if answer.strip() in ("", "none"):
+            return []
+        targets = mentions.targets if mentions else ctx.targets
+        out: list[Observation] = []
+        for fact in answer.split("; "):
+            tg = next((x for x in sorted(targets, key=len, reverse=True) if fact.startswith(x + " is ")), None)
+            if tg is None:  # max_tokens cut the last fact short
+                break
+            rest = fact[len(tg) + 1:].removeprefix("is ")
+            neg = rest.startswith("not ")
+            rest = rest[4:] if neg else rest
+            rel = next((r for r in sorted(RELATIONS, key=len, reverse=True) if rest.startswith(r + " ")), None)
+            if rel is None:
+                break
+            lm = rest[len(rel) + 1:]
+            if mentions is not None and lm in mentions.unknown or lm == UNKNOWN_PLACE:
+                raise _unknown(lm if lm != UNKNOWN_PLACE else _unknown_phrase(t, rel), ctx)
+            if lm not in ctx.landmarks:
+                break
+            o = Observation(tg, rel, lm, neg)
+            if o not in out:
+                out.append(o)
+        return out
+
+    def _from_json(self, raw: str, t: str, ctx: ParseContext) -> list[Observation]:
         try:
             items = json.loads(raw)
         except json.JSONDecodeError:  # max_tokens cut the list short: keep the complete objects
@@ -101,13 +223,16 @@ class LlamaParser:
         out = []
         for it in items:
             if it["landmark"] == "unknown":
-                name = _unknown_phrase(t, it["relation"])
-                close = process.extract(name, list(context.landmarks), scorer=fuzz.WRatio, limit=3)
-                raise UnknownLandmark(name, [c[0] for c in close])
+                raise _unknown(_unknown_phrase(t.lower(), it["relation"]), ctx)
             o = Observation(it["target"], it["relation"], it["landmark"], bool(it["negated"]))
             if o not in out:
                 out.append(o)
         return out
+
+
+def _unknown(name: str, ctx: ParseContext) -> UnknownLandmark:
+    close = process.extract(name, list(ctx.landmarks), scorer=fuzz.WRatio, limit=3)
+    return UnknownLandmark(name, [c[0] for c in close])
 
 
 def _unknown_phrase(t: str, relation: str) -> str:
@@ -117,5 +242,5 @@ def _unknown_phrase(t: str, relation: str) -> str:
 
 
 @register("llm")
-def _make(llm: str | None = None, **_):
-    return LlamaParser(llm)
+def _make(llm: str | None = None, model_path: str | None = None, **_):
+    return LlamaParser(model_path or llm)

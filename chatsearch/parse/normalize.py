@@ -140,3 +140,43 @@ def normalize(text: str, names: tuple[str, ...] = ()) -> str:
     t = " ".join(out)
     # a bare number right after a relation phrase is a building: "near 8" -> "near building 8"
     return RELATION_NUMBER.sub(r"\1 building \2", t)
+
+
+#: synonyms rewritten to the canonical words (longest first)
+_REWRITE = sorted(((p, r, n) for p, (r, n) in SYNONYMS.items()), key=lambda x: -len(x[0]))  # canonical ones too,
+# so that "in front of" is never read as "in" + "front of"
+_REWRITE_RE = re.compile(r"\b(" + "|".join(re.escape(p) for p, _, _ in _REWRITE) + r")\b")
+_REWRITE_MAP = {p: (r, n) for p, r, n in _REWRITE}
+
+
+def canonical_words(t: str) -> str:
+    """Relation synonyms rewritten to the canonical relation words: "beside" -> "next to",
+    "outside" -> "not inside", "not far from" -> "near"; "not not" cancels."""
+    def rep(m):
+        rel, neg = _REWRITE_MAP[m.group(1)]
+        return ("not " if neg else "") + rel
+    t = _REWRITE_RE.sub(rep, t)
+    return re.sub(r"\bnot not\b ?", "", t)
+
+
+CORRECTION_RE = re.compile(r"\b(?:sorry|oops|no wait|wait|i mean|i meant|correction|rather|scratch that|"
+                           r"make that|actually)\b[\s,]*(?:i mean|i meant)?[\s,]*")
+_BUILDING_RE = re.compile(r"\bbuilding (\d+)\b")
+
+
+def apply_corrections(t: str) -> str:
+    """"... building 4 , sorry , i mean 5" -> "... building 5": the number after a correction
+    marker replaces the last building number before it; a marker without one is dropped."""
+    while True:
+        m = CORRECTION_RE.search(t)
+        if not m:
+            return t
+        head, tail = t[:m.start()], t[m.end():]
+        num = re.match(r"\s*(?:building )?(\d+)\b(.*)", tail)
+        last = list(_BUILDING_RE.finditer(head))
+        if num and last:
+            lb = last[-1]
+            head = head[:lb.start()] + f"building {num.group(1)}" + head[lb.end():]
+            t = head.rstrip(" ,") + num.group(2)
+        else:
+            t = head + " " + tail

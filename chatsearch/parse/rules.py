@@ -17,14 +17,12 @@ from rapidfuzz import fuzz, process
 
 from chatsearch.errors import UnknownLandmark
 from chatsearch.parse.base import ParseContext, check_length, register
-from chatsearch.parse.normalize import KEYWORDS, normalize
+from chatsearch.parse.normalize import KEYWORDS, apply_corrections, normalize
 from chatsearch.vocab import SYNONYMS, Observation
 
 PHRASES = sorted(SYNONYMS, key=lambda p: -len(p))
 PHRASE_RE = re.compile(r"\b(" + "|".join(re.escape(p) for p in PHRASES) + r")\b")
 NEG_RE = re.compile(r"\b(not|no|never|nowhere|nothing|none|neither|nor|without)\b")
-CORRECTION_RE = re.compile(r"\b(?:sorry|oops|no wait|wait|i mean|i meant|correction|rather|scratch that|"
-                           r"make that|actually)\b[\s,]*(?:i mean|i meant)?[\s,]*")
 SPLIT_RE = re.compile(r"\s*(?:(?=\bnor\b)|\bbut\b|\band\b|\balso\b|\bwhile\b|;|,|\.|!|\?|:|\bthough\b|\bhowever\b)\s*")
 EMPTY_RE = re.compile(r"\b(?:is|are|looks|seems|was)\s+(?:empty|clear)\b")
 
@@ -58,7 +56,7 @@ class RuleParser:
     def parse(self, text: str, context: ParseContext) -> list[Observation]:
         check_length(text)
         t = normalize(text, context.landmarks + context.targets)
-        t = self._apply_corrections(t)
+        t = apply_corrections(t)
         clauses = [c for c in SPLIT_RE.split(t) if c.strip()]
         out: list[Observation] = []
         last_lm: str | None = None
@@ -99,24 +97,6 @@ class RuleParser:
             out.append(Observation(target, rel, lm, negated))
             last_lm = lm
         return out
-
-    @staticmethod
-    def _apply_corrections(t: str) -> str:
-        """"... building 4 , sorry , i mean 5" -> "... building 5" (the number after the
-        marker replaces the last building number before it)."""
-        while True:
-            m = CORRECTION_RE.search(t)
-            if not m:
-                return t
-            head, tail = t[:m.start()], t[m.end():]
-            num = re.match(r"\s*(?:building )?(\d+)\b(.*)", tail)
-            last = list(BUILDING_RE.finditer(head))
-            if num and last:
-                lb = last[-1]
-                head = head[:lb.start()] + f"building {num.group(1)}" + head[lb.end():]
-                t = head.rstrip(" ,") + num.group(2)
-            else:
-                t = head + " " + tail
 
     @staticmethod
     def _unknown(phrase: str, ctx: ParseContext) -> None:
