@@ -38,7 +38,7 @@ from rapidfuzz import fuzz, process
 from chatsearch.errors import ChatsearchError, UnknownLandmark
 from chatsearch.parse.base import ParseContext, check_length, register
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
-from chatsearch.parse.mentions import Mentions, find_mentions
+from chatsearch.parse.mentions import OPEN, Mentions, find_mentions
 from chatsearch.parse.normalize import apply_corrections, canonical_words, normalize
 from chatsearch.paths import ROOT
 from chatsearch.vocab import RELATIONS, Observation
@@ -81,8 +81,10 @@ def fill_grammar(template: str, ctx: ParseContext, mentions: Mentions | None = N
         lms, tgs = ctx.landmarks + (() if quoted else (UNKNOWN_PLACE,)), ctx.targets
         facts = '"none" | fact ( "; " fact )*'
     else:
-        rels, lms, tgs = mentions.relations, mentions.landmarks + mentions.unknown, mentions.targets
-        facts = ' "; " '.join(f"target {_lit(' is ' + r + ' ')} landmark" for r in rels)
+        rels, lms, tgs = RELATIONS, mentions.landmarks + mentions.unknown, mentions.targets
+        facts = ' "; " '.join(f"target {_lit(' is ' + r.removesuffix(OPEN))} relation \" \" landmark"
+                              if r.endswith(OPEN) else f"target {_lit(' is ' + r + ' ')} landmark"
+                              for r in mentions.relations)
     return (template.replace("{FACTS}", facts).replace("{RELATIONS}", _alts(rels, quoted))
             .replace("{LANDMARKS}", _alts(lms, quoted)).replace("{TARGETS}", _alts(tgs, quoted)))
 

@@ -38,9 +38,27 @@ ANAPHORA = {"it", "there", "that", "this", "the", "same", "one", "building", "pl
             "them", "its", "itself", "here"}
 
 
+OPEN = "?"  # an open slot: any relation
+#: words that say nothing about where: a clause of only these and a place repeats the last relation
+FILLER = {"not", "nor", "or", "and", "the", "a", "an", "is", "was", "are", "it", "its", "there", "bag", "i", "think",
+          "maybe", "probably", "definitely", "also", "too", "then", "try", "check", "look", "at", "one", "same",
+          "so", "well", "perhaps", "possibly", "sure", "pretty", "am", "guess", "either", "neither", "just", "only",
+          "that", "this", "of", "building", "please", "again", "instead", "what", "about", "how", "but", "no"}
+
+
+def _unread(c: str, ctx: ParseContext) -> bool:
+    """True when clause ``c`` (no relation phrase in it) has words before its first place that
+    are neither filler nor targets: wording the relation table does not know."""
+    first = _names(c, ctx)[0][0]
+    words = [w for w in re.findall(r"[^\W\d]+", c[:first]) if w not in FILLER and w not in ctx.targets
+             and w.rstrip("s") not in ctx.targets]
+    return bool(words)
+
+
 @dataclass(frozen=True)
 class Mentions:
-    relations: tuple[str, ...]  # one per relation phrase, in order, repeats kept: the answer's facts
+    relations: tuple[str, ...]  # one per relation phrase, in order, repeats kept: the answer's facts;
+    # "?" / "not ?" is an open slot (any relation)
     landmarks: tuple[str, ...]
     unknown: tuple[str, ...]
     targets: tuple[str, ...]
@@ -70,7 +88,12 @@ def find_mentions(t: str, ctx: ParseContext) -> Mentions:
     for c in (c for c in SPLIT_RE.split(t) if c.strip()):
         found = list(REL_RE.finditer(c))
         tg_here = next((x for x in ctx.targets if re.search(r"\b" + re.escape(x) + r"s?\b", c)), None)
-        if not found and last and _names(c, ctx):
+        names = _names(c, ctx)
+        if not found and names and _unread(c, ctx):
+            # a place with words around it that name no known relation ("a stone's throw from
+            # building 5"): an open slot, the model picks the relation
+            rels.append(("not " if NEG_RE.search(c[:names[0][0]]) else "") + OPEN)
+        elif not found and last and names:
             neg = last.startswith("not ") or bool(re.match(r"(not|nor)\b", c.strip()))
             rels.append(("not " if neg else "") + last.removeprefix("not "))
         elif not found and last and tg_here not in (None, tg_last):
@@ -93,7 +116,7 @@ def find_mentions(t: str, ctx: ParseContext) -> Mentions:
             continue  # "in front of it", "near the same building"
         if words and words[0] not in KEYWORDS and not REL_RE.match(" ".join(words)) and re.match(r"[^\W\d]", words[0]):
             phrase = " ".join(words[:3])
-            if not _names(phrase, ctx):
+            if not _names(" ".join(after), ctx):  # "by the entrance of building 4" names building 4
                 unknown.append(phrase)
     tg = [ctx.targets[0]] + [x for x in ctx.targets[1:] if re.search(r"\b" + re.escape(x) + r"s?\b", t)]
     uniq = lambda xs: tuple(dict.fromkeys(xs))  # noqa: E731 (order kept, duplicates dropped)

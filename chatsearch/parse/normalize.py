@@ -72,23 +72,67 @@ MISSPELLINGS = {"infront": "in front", "nxt": "next", "ner": "near", "neer": "ne
                 "accross": "across", "opp": "opposite", "w/": "with", "thru": "through", "isnot": "is not"}
 
 
+#: the head words of relation phrases: a word one edit away from one of these, right before
+#: "of", "from", "to", "the", "it" or a building, is read as it ("eest of" -> "east of")
+RELATION_HEADS = ("north", "south", "east", "west", "next", "near", "across", "behind", "inside", "outside",
+                  "around", "beside", "opposite", "front", "far", "away", "close")
+_HEAD_FOLLOWERS = {"of", "from", "to", "the", "it", "there", "building", "bldg", "a", "an"}
+#: ordinary words one edit from a relation head, never corrected into it
+COMMON_NEAR_HEADS = {"last", "best", "rest", "test", "fast", "past", "vast", "cast", "nest", "text", "neat", "hear",
+                     "bear", "year", "wear", "dear", "gear", "tear", "fear", "wast", "went", "want", "wait", "beat",
+                     "seat", "heat", "meat", "fat", "car", "bar", "jar", "war", "ear", "nearly", "farm", "fare",
+                     "fire", "free", "clone", "close", "front", "frost", "north", "worth", "youth", "mouth", "south"}
+_GLUE = {"to", "of", "from", "in", "at", "by", "is", "the", "a", "building"}  # parts of fused words
+
+
+def _split_fused(w: str, vocab: set[str]) -> list[str] | None:
+    """"nexto" -> ["next", "to"], "westof" -> ["west", "of"], "nearbuilding" -> ["near",
+    "building"]: two known parts (the letter at the seam may be shared), one a relation head."""
+    parts = vocab | _GLUE
+    for i in range(2, len(w)):
+        for a, b in ((w[:i], w[i:]), (w[:i], w[i - 1:])):
+            if a in parts and b in parts and (a in RELATION_HEADS or b in RELATION_HEADS) and len(b) >= 2:
+                return [a, b]
+            if a in RELATION_HEADS and len(b) > 3:  # "infrontof" -> "in" + "frontof" -> ...
+                rest = _split_fused(b, vocab)
+                if rest:
+                    return [a] + rest
+    if w.startswith("in") and len(w) > 4:
+        rest = _split_fused(w[2:], vocab)
+        if rest:
+            return ["in"] + rest
+    return None
+
+
 def fix_typos(words: list[str], extra: set[str]) -> list[str]:
-    """Replace words that are close misspellings (rapidfuzz ratio >= 80) of a keyword or of a
-    word of a known name; short words and numbers are left alone."""
+    """Replace words that are close misspellings (rapidfuzz ratio >= 84) of a keyword or of a
+    word of a known name, split fused relation words ("nexto"), and read a word one edit from a
+    relation head as that head when a relation's object follows ("eest of"); short words and
+    numbers are left alone."""
     vocab = sorted(set(KEYWORDS) | extra)  # what a typo may be corrected into
     vocab_set = set(vocab) | NUMBER_WORDS  # what is left alone
     out = []
-    for w in words:
+    for k, w in enumerate(words):
         if w in MISSPELLINGS:
             out.extend(MISSPELLINGS[w].split())
             continue
         if len(w) < 4 or w in vocab_set or not w.isalpha():
             out.append(w)
             continue
+        fused = _split_fused(w, vocab_set)
+        if fused:
+            out.extend(fused)
+            continue
         hit = process.extractOne(w, vocab, scorer=fuzz.ratio, score_cutoff=84)
         if hit is None:  # one swapped pair of letters ("naer", "bheind")
             hit = next(((v,) for v in vocab if len(v) == len(w) and sorted(v) == sorted(w)
                         and DamerauLevenshtein.distance(v, w) == 1), None)
+        if (hit is None and w not in COMMON_NEAR_HEADS and k + 1 < len(words)
+                and (words[k + 1] in _HEAD_FOLLOWERS or words[k + 1][:1].isdigit())):
+            heads = [h for h in RELATION_HEADS if DamerauLevenshtein.distance(h, w) == 1]
+            if len(heads) > 1:  # "eest": east or west? keep the first letter
+                heads = [h for h in heads if h[0] == w[0]]
+            hit = (heads[0],) if len(heads) == 1 else None
         out.append(hit[0] if hit else w)
     return out
 
