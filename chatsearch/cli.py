@@ -313,16 +313,38 @@ def _ground(args) -> int:
     return 0
 
 
+def _make_parser(name: str, llm: str | None = None):
+    """The named parser. ``llm`` (the default) falls back to the rule-based parser, with a
+    warning, only when no model was asked for and the default one cannot load; a model given
+    with --llm or CHATSEARCH_LLM that cannot load is an error (exit 2)."""
+    import os
+
+    from chatsearch.parse.base import get_parser
+
+    if name != "llm":
+        return get_parser(name)
+    try:
+        return get_parser("llm", model_path=llm)
+    except ImportError as e:
+        err: ChatsearchError = ChatsearchError(f"llama-cpp-python is not installed ({e}); run `make install`")
+    except ChatsearchError as e:
+        err = e
+    if llm or os.environ.get("CHATSEARCH_LLM"):
+        raise err
+    print(f"chatsearch: the LLM parser is unavailable ({err}); using the rule-based parser", file=sys.stderr)
+    return get_parser("rules")
+
+
 def _parse(args) -> int:
     import json as _json
 
     from chatsearch.errors import UnknownLandmark
-    from chatsearch.parse.base import ParseContext, get_parser
+    from chatsearch.parse.base import ParseContext
     from chatsearch.world.regions import load_map
 
     m = load_map(args.map)
     ctx = ParseContext.from_map(m, tuple(args.targets.split(",")))
-    parser = get_parser(args.parser)
+    parser = _make_parser(args.parser, args.llm)
     lines = args.sentences or [ln.rstrip("\n") for ln in sys.stdin]
     status = 0
     for text in lines:
@@ -348,11 +370,12 @@ def _parse(args) -> int:
 def _parse_eval(args) -> int:
     import json as _json
 
-    from chatsearch.parse.base import get_parser
     from chatsearch.parse.evaluate import FIELDS, evaluate_parser, load_benchmark
 
     records = load_benchmark(args.file)
-    parser = get_parser(args.parser)
+    parser = _make_parser(args.parser, args.llm)
+    if parser.name == "llm":
+        parser.parse("the bag is near building 1", records[0].context)  # fill the prompt cache
     with _RichProgress() as prog:
         rep = evaluate_parser(parser, records, progress=prog)
     s = rep.summary(parser.name, getattr(parser, "model_path", None))
@@ -455,10 +478,7 @@ def _default_grounder(name: str | None):
 
 
 def _session_parts(args, grounder: str | None = None):
-    from chatsearch.parse.base import get_parser
-
-    kw = {"model_path": args.llm} if args.parser == "llm" and args.llm else {}
-    return get_parser(args.parser, **kw), _default_grounder(args.grounder or grounder)
+    return _make_parser(args.parser, args.llm), _default_grounder(args.grounder or grounder)
 
 
 def _check_session_args(args) -> None:
@@ -599,9 +619,14 @@ def build_parser() -> argparse.ArgumentParser:
     ms.set_defaults(func=_maps_show)
     maps.set_defaults(func=_maps_list, json=False)
 
+    def parser_args(sp):
+        sp.add_argument("--parser", default="llm", choices=["llm", "rules"],
+                        help="llm (default: llama.cpp held to a grammar) or rules (the deterministic baseline)")
+        sp.add_argument("--llm", default=None, metavar="FILE.gguf",
+                        help="GGUF for --parser llm (default: $CHATSEARCH_LLM, else the bundled SmolLM2-135M)")
+
     def session_args(sp):
-        sp.add_argument("--parser", default="rules", help="llm or rules (default rules)")
-        sp.add_argument("--llm", default=None, metavar="FILE.gguf", help="GGUF for --parser llm")
+        parser_args(sp)
         sp.add_argument("--grounder", default=None, help="fplgn or expert (default: fplgn when its weights load)")
         sp.add_argument("--seed", type=int, default=0, help="scenario and detector seed")
         sp.add_argument("--policy", default="mass", choices=["mass", "map"], help="robot goal rule (default mass)")
@@ -625,12 +650,12 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("sentences", nargs="*")
     pa.add_argument("--map", default=None)
     pa.add_argument("--targets", default="bag", help="comma-separated targets of the scenario")
-    pa.add_argument("--parser", default="rules")
+    parser_args(pa)
     pa.add_argument("--json", action="store_true", help="JSON lines")
     pa.set_defaults(func=_parse)
     pe = sub.add_parser("parse-eval", help="batch-evaluate a parser on a JSONL benchmark")
     pe.add_argument("file")
-    pe.add_argument("--parser", default="rules")
+    parser_args(pe)
     pe.add_argument("--json", action="store_true")
     pe.set_defaults(func=_parse_eval)
 
@@ -641,7 +666,8 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--modes", nargs="+", default=["human-robot", "robot-only", "human-only", "uninformed"])
     ex.add_argument("--workers", type=int, default=1)
     ex.add_argument("--step-limit", type=int, default=10_000)
-    ex.add_argument("--parser", default="rules")
+    ex.add_argument("--parser", default="rules", choices=["llm", "rules"],
+                    help="parser of the simulated operator's sentences (default rules, as Table II was measured)")
     ex.add_argument("--grounder", default="fplgn", help="fplgn (default) or expert, ...")
     ex.add_argument("--epsilon", type=float, default=0.05)
     ex.add_argument("--seed", type=int, default=0)

@@ -57,9 +57,18 @@ class PromptFileError(ChatsearchError):
     pass
 
 
+#: prepositional idioms that name no place ("at least", "by the way", "in fact"): dropped before
+#: relations are looked for, so "in" / "at" / "by" in them is never a relation
+IDIOMS = re.compile(r"\b(?:at (?:all|least|most|once|first|last|the moment|this point|any rate|the same time|times)|"
+                    r"by (?:the way|now|far|chance|accident|then)|in (?:fact|general|case|any case|a hurry|sight|"
+                    r"view|my opinion|charge|touch|time|the meantime|the end|a minute|a sec|a second|a moment|"
+                    r"particular|short|total|person|public|advance|theory|practice))\b")
+
+
 def prepare(text: str, ctx: ParseContext) -> str:
     """The normalised, canonical text the model reads."""
-    return canonical_words(apply_corrections(normalize(text, ctx.landmarks + ctx.targets)))
+    t = IDIOMS.sub(" ", apply_corrections(normalize(text, ctx.landmarks + ctx.targets)))
+    return " ".join(canonical_words(t).split())
 
 
 def _lit(w: str) -> str:
@@ -168,8 +177,9 @@ class LlamaParser:
     def raw(self, text: str, ctx: ParseContext, mentions: Mentions | None = None) -> str:
         """The grammar-constrained answer to ``text`` (already normalised when the mode
         normalises)."""
+        budget = self.max_tokens if mentions is None else 16 * len(mentions.relations) + 8  # room for every fact
         out = self.llm.create_chat_completion(self.messages(text, ctx), grammar=self.grammar(ctx, mentions),
-                                              max_tokens=self.max_tokens, temperature=0.0, seed=0)
+                                              max_tokens=budget, temperature=0.0, seed=0)
         self.calls += 1
         return out["choices"][0]["message"]["content"] or ""
 

@@ -39,6 +39,7 @@ ANAPHORA = {"it", "there", "that", "this", "the", "same", "one", "building", "pl
 
 
 OPEN = "?"  # an open slot: any relation
+MAX_FACTS = 8  # facts read from one sentence at most (the first ones); a sentence, not a report
 #: words that say nothing about where: a clause of only these and a place repeats the last relation
 FILLER = {"not", "nor", "or", "and", "the", "a", "an", "is", "was", "are", "it", "its", "there", "bag", "i", "think",
           "maybe", "probably", "definitely", "also", "too", "then", "try", "check", "look", "at", "one", "same",
@@ -120,4 +121,4 @@ def find_mentions(t: str, ctx: ParseContext) -> Mentions:
                 unknown.append(phrase)
     tg = [ctx.targets[0]] + [x for x in ctx.targets[1:] if re.search(r"\b" + re.escape(x) + r"s?\b", t)]
     uniq = lambda xs: tuple(dict.fromkeys(xs))  # noqa: E731 (order kept, duplicates dropped)
-    return Mentions(tuple(rels), uniq(lms), uniq(unknown), uniq(tg))
+    return Mentions(tuple(rels[:MAX_FACTS]), uniq(lms), uniq(unknown), uniq(tg))
