@@ -83,18 +83,26 @@ def _alts(words, quoted: bool = False) -> str:
 
 def fill_grammar(template: str, ctx: ParseContext, mentions: Mentions | None = None, quoted: bool = False) -> str:
     """The template with its placeholders filled: from ``mentions`` when given (the
-    per-sentence grammar: one fact per relation phrase), else from the whole context (any
-    number of facts, every relation in either polarity, every landmark)."""
+    per-sentence grammar: one fact per slot, each with its own targets and places), else from
+    the whole context (any number of facts, every relation in either polarity, every landmark)."""
+    template = "\n".join(ln for ln in template.splitlines() if not ln.startswith("#"))
+    slots = ""
     if mentions is None:
         rels = RELATIONS if quoted else RELATIONS + tuple("not " + r for r in RELATIONS)
         lms, tgs = ctx.landmarks + (() if quoted else (UNKNOWN_PLACE,)), ctx.targets
         facts = '"none" | fact ( "; " fact )*'
     else:
         rels, lms, tgs = RELATIONS, mentions.landmarks + mentions.unknown, mentions.targets
-        facts = ' "; " '.join(f"target {_lit(' is ' + r.removesuffix(OPEN))} relation \" \" landmark"
-                              if r.endswith(OPEN) else f"target {_lit(' is ' + r + ' ')} landmark"
-                              for r in mentions.relations)
-    return (template.replace("{FACTS}", facts).replace("{RELATIONS}", _alts(rels, quoted))
+        facts = ' "; " '.join(f"fact{k}" for k in range(len(mentions.slots)))
+        lines = []
+        for k, sl in enumerate(mentions.slots):
+            if sl.relation.endswith(OPEN):
+                body = f"target{k} {_lit(' is ' + sl.relation.removesuffix(OPEN))} relation \" \" place{k}"
+            else:
+                body = f"target{k} {_lit(' is ' + sl.relation + ' ')} place{k}"
+            lines += [f"fact{k} ::= {body}", f"target{k} ::= {_alts(sl.targets)}", f"place{k} ::= {_alts(sl.places)}"]
+        slots = "\n".join(lines)
+    return (template.replace("{FACTS}", facts).replace("{SLOTS}", slots).replace("{RELATIONS}", _alts(rels, quoted))
             .replace("{LANDMARKS}", _alts(lms, quoted)).replace("{TARGETS}", _alts(tgs, quoted)))
 
 

@@ -57,17 +57,32 @@ def _unread(c: str, ctx: ParseContext) -> bool:
 
 
 @dataclass(frozen=True)
-class Mentions:
-    relations: tuple[str, ...]  # one per relation phrase, in order, repeats kept: the answer's facts;
-    # "?" / "not ?" is an open slot (any relation)
-    landmarks: tuple[str, ...]
-    unknown: tuple[str, ...]
+class Slot:
+    """One fact of the answer: its relation (with polarity; ``OPEN`` for any) and the targets
+    and places the model may give it. A place or target the slot's own clause names is its
+    only choice; otherwise the model resolves the reference ("it", "there", an elliptic "the
+    backpack is not") among those named before."""
+
+    relation: str
     targets: tuple[str, ...]
+    places: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Mentions:
+    slots: tuple[Slot, ...]
+    landmarks: tuple[str, ...]  # known places the sentence names
+    unknown: tuple[str, ...]    # places it names that are not on the map
+    targets: tuple[str, ...]    # targets it names, the default (first) one always
+
+    @property
+    def relations(self) -> tuple[str, ...]:
+        return tuple(s.relation for s in self.slots)
 
     @property
     def empty(self) -> bool:
         """Nothing to ground: no relation, or no place at all."""
-        return not self.relations or not (self.landmarks or self.unknown)
+        return not self.slots or not (self.landmarks or self.unknown)
 
 
 def _names(t: str, ctx: ParseContext) -> list[tuple[int, str]]:
@@ -80,45 +95,92 @@ def _names(t: str, ctx: ParseContext) -> list[tuple[int, str]]:
     return sorted(hits)
 
 
+def _unknown_after(rest: str, ctx: ParseContext) -> str | None:
+    """The unknown place right after a relation phrase ("the fountain"), if that is what follows."""
+    after = CLAUSE_END.split(rest, maxsplit=1)[0].split()
+    if not after or _names(" ".join(after), ctx):  # a map name follows ("by the entrance of building 4")
+        return None
+    words = [w for w in after if w not in ANAPHORA and w not in ("of", "from", "to")]
+    if not words or words[0] in KEYWORDS or REL_RE.match(" ".join(words)) or not re.match(r"[^\W\d]", words[0]):
+        return None  # "in front of it", "near the same building", nothing place-like
+    return " ".join(words[:3])
+
+
+VERB_RE = re.compile(r"\b(?:is|are|was|were|be|been|see|saw|seen|looks?|seems?|try|check)\b")
+
+
+def _clauses(t: str):
+    """(the word or mark that opened the clause, the clause) for each clause of ``t``."""
+    pos, delim = 0, ""
+    for m in SPLIT_RE.finditer(t):
+        if m.start() > pos or m.end() > m.start():
+            c = t[pos:m.start()]
+            if c.strip():
+                yield delim, c
+            delim, pos = m.group(0).strip(), m.end()
+    if t[pos:].strip():
+        yield delim, t[pos:]
+
+
+def _target_in(c: str, ctx: ParseContext) -> str | None:
+    return next((x for x in ctx.targets if re.search(r"\b" + re.escape(x) + r"s?\b", c)), None)
+
+
 def find_mentions(t: str, ctx: ParseContext) -> Mentions:
-    """The candidates in normalised, canonical text ``t``."""
-    rels, lms, unknown = [], [], []
-    for _, n in _names(t, ctx):
-        (lms if n in ctx.landmarks else unknown).append(n)
-    last, tg_last, tg_here = None, ctx.targets[0], None
-    for c in (c for c in SPLIT_RE.split(t) if c.strip()):
+    """The answer's slots and the candidates in normalised, canonical text ``t``."""
+    slots: list[Slot] = []
+    seen_places: list[str] = []  # places named so far, known or not
+    seen_targets: list[str] = [ctx.targets[0]]
+    last: Slot | None = None
+    for delim, c in _clauses(t):
         found = list(REL_RE.finditer(c))
-        tg_here = next((x for x in ctx.targets if re.search(r"\b" + re.escape(x) + r"s?\b", c)), None)
         names = _names(c, ctx)
+        tg_here = _target_in(c, ctx)
+        tgs = (tg_here,) if tg_here else tuple(dict.fromkeys(reversed(seen_targets)))
+        new: list[Slot] = []
         if not found and names and _unread(c, ctx):
             # a place with words around it that name no known relation ("a stone's throw from
             # building 5"): an open slot, the model picks the relation
-            rels.append(("not " if NEG_RE.search(c[:names[0][0]]) else "") + OPEN)
-        elif not found and last and names:
-            neg = last.startswith("not ") or bool(re.match(r"(not|nor)\b", c.strip()))
-            rels.append(("not " if neg else "") + last.removeprefix("not "))
-        elif not found and last and tg_here not in (None, tg_last):
-            # "the bag is by building 5 but the backpack is not": the last relation, another target
+            neg = "not " if NEG_RE.search(c[:names[0][0]]) else ""
+            new.append(Slot(neg + OPEN, tgs, (names[0][1],)))
+        elif not found and last and names:  # "..., not building 4": the last relation again
+            neg = last.relation.startswith("not ") or bool(re.match(r"(not|nor)\b", c.strip()))
+            new += [Slot(("not " if neg else "") + last.relation.removeprefix("not "), tgs, (n,)) for _, n in names]
+        elif not found and last and tg_here not in (None, last.targets[0] if len(last.targets) == 1 else None):
+            # "the bag is by building 5 but the backpack is not / the bag is / the person too"
             neg = bool(NEG_RE.search(c))
-            if neg or re.search(r"\b(too|also|as well)\b", c):
-                rels.append(("not " if neg else "") + last.removeprefix("not "))
-        for m in found:
-            neg = bool(NEG_RE.search(c[:m.start()]) or EMPTY_RE.search(c[m.end():]))
-            last = ("not " if neg else "") + m.group(1)
-            rels.append(last)
-        tg_last = tg_here or tg_last
-    for m in REL_RE.finditer(t):
-        after = CLAUSE_END.split(t[m.end():], maxsplit=1)[0].split()
-        if not after or BUILDING_RE.match(" ".join(after)) or any(
-                re.match(re.escape(n) + r"\b", " ".join(after)) for n in ctx.landmarks):
-            continue
-        words = [w for w in after if w not in ANAPHORA and w not in ("of", "from", "to")]
-        if after[0] in ANAPHORA and not words:
-            continue  # "in front of it", "near the same building"
-        if words and words[0] not in KEYWORDS and not REL_RE.match(" ".join(words)) and re.match(r"[^\W\d]", words[0]):
-            phrase = " ".join(words[:3])
-            if not _names(" ".join(after), ctx):  # "by the entrance of building 4" names building 4
-                unknown.append(phrase)
-    tg = [ctx.targets[0]] + [x for x in ctx.targets[1:] if re.search(r"\b" + re.escape(x) + r"s?\b", t)]
+            if neg or re.search(r"\b(too|also|as well)\b|\b(is|was|are|does)\s*$", c):
+                new.append(Slot(("not " if neg else "") + last.relation.removeprefix("not "), tgs, last.places))
+        for k, m in enumerate(found):
+            neg = "not " if (NEG_RE.search(c[:m.start()]) or EMPTY_RE.search(c[m.end():])) else ""
+            if (not neg and k == 0 and delim == "or" and last and last.relation.startswith("not ")
+                    and not VERB_RE.search(c[:m.start()])):
+                neg = "not "  # "not in front of building 7 or behind it": the negation goes on
+            end = found[k + 1].start() if k + 1 < len(found) else len(c)
+            after = [n for p, n in names if m.end() <= p < end]
+            before = [n for p, n in names if p < m.start()]
+            unknown = _unknown_after(c[m.end():end], ctx)
+            if after:
+                places = (after[0],)
+            elif unknown:
+                places = (unknown,)
+            elif before:
+                places = (before[-1],)
+            else:  # a reference: the model picks among the places named so far (else any named)
+                places = tuple(dict.fromkeys(reversed(seen_places))) or tuple(dict.fromkeys(n for _, n in _names(t, ctx)))
+            new.append(Slot(neg + m.group(1), tgs, places))
+        for sl in new:
+            seen_places += [p for p in sl.places if len(sl.places) == 1]
+        seen_places += [n for _, n in names]
+        if tg_here:
+            seen_targets.append(tg_here)
+        slots += new
+        last = new[-1] if new else last
+    slots = [sl for sl in slots if sl.places][:MAX_FACTS]
+    names = [n for _, n in _names(t, ctx)]
+    lms = [n for n in names if n in ctx.landmarks]
+    unknown = [n for n in names if n not in ctx.landmarks] + [p for sl in slots for p in sl.places
+                                                              if p not in ctx.landmarks and p not in names]
     uniq = lambda xs: tuple(dict.fromkeys(xs))  # noqa: E731 (order kept, duplicates dropped)
-    return Mentions(tuple(rels[:MAX_FACTS]), uniq(lms), uniq(unknown), uniq(tg))
+    tg = [ctx.targets[0]] + [x for x in ctx.targets[1:] if re.search(r"\b" + re.escape(x) + r"s?\b", t)]
+    return Mentions(tuple(slots), uniq(lms), uniq(unknown), uniq(tg))

@@ -21,16 +21,19 @@ ORDINALS = {"first": 1, "second": 2, "third": 3, "fourth": 4, "fifth": 5, "sixth
 
 NUMBER_WORDS = set(UNITS) | set(TENS) | set(ORDINALS)
 
+#: "the bag's near" -> "the bag is near" (and not the possessive "building 5's door")
+IS_CONTRACTION = (r"\b(\w+)'s\b(?=\s+(?:not|no|near|by|at|in|inside|outside|behind|next|far|around|across|opposite|beside|"
+                  r"close|north|south|east|west|right|just|probably|maybe|definitely|somewhere|located|sitting|lying|left|"
+                  r"placed|hidden|out|on|to|over|under|on|up|down|nowhere|kind|sort|somewhat|likely|adjacent|alongside|within|"
+                  r"directly|a|an|the|possibly|still|actually|really|not))", r"\1 is")
+
 CONTRACTIONS = [
     (r"\b(is|are|was|were|do|does|did|has|have|ca|wo|could|should|would)nt\b", r"\1n't"),  # "isnt" -> "isn't"
     (r"\bdont\b", "don't"), (r"\bcant\b", "can't"), (r"\bno\.\s*(?=\d)", "number "), (r"\bnr\.\s*(?=\d)", "number "),
     (r"\b(bldg|blg|bld)\.\s*", r"\1 "), (r"\b(bldg|blg|bld|building|b)\s*#\s*(?=\d)", r"\1 "),
     (r"\bcan't\b", "can not"), (r"\bcannot\b", "can not"), (r"\bwon't\b", "will not"), (r"\bain't\b", "is not"),
     (r"\b(\w+)n't\b", r"\1 not"), (r"\b(it|there|that|what|here|he|she)'s\b", r"\1 is"),
-    (r"\b(\w+)'s\b(?=\s+(?:not|no|near|by|at|in|inside|outside|behind|next|far|around|across|opposite|beside|"
-     r"close|north|south|east|west|right|just|probably|maybe|definitely|somewhere|located|sitting|lying|left|"
-     r"placed|hidden|out|on|to|over|under|on|up|down|nowhere|kind|sort|somewhat|likely|adjacent|alongside|within|"
-     r"directly|a|an|the|possibly|still|actually|really|not))", r"\1 is"),
+    IS_CONTRACTION,
     (r"\b(\w+)'re\b", r"\1 are"), (r"\b(\w+)'m\b", r"\1 am"), (r"\b(\w+)'ve\b", r"\1 have"),
     (r"\b(\w+)'ll\b", r"\1 will"), (r"\b(\w+)'d\b", r"\1 would"),
 ]
@@ -68,7 +71,7 @@ def _number(words: list[str], k: int) -> tuple[int | None, int]:
 
 
 #: short or fused forms the fuzzy matcher cannot reach
-MISSPELLINGS = {"infront": "in front", "nxt": "next", "ner": "near", "neer": "near", "nere": "near", "nr": "near", "bhind": "behind", "nearby": "near", "besides": "beside",
+MISSPELLINGS = {"infront": "in front", "frm": "from", "fom": "from", "nxt": "next", "nxt": "next", "ner": "near", "neer": "near", "nere": "near", "nr": "near", "bhind": "behind", "nearby": "near", "besides": "beside",
                 "accross": "across", "opp": "opposite", "w/": "with", "thru": "through", "isnot": "is not"}
 
 
@@ -130,6 +133,8 @@ def fix_typos(words: list[str], extra: set[str]) -> list[str]:
         if (hit is None and w not in COMMON_NEAR_HEADS and k + 1 < len(words)
                 and (words[k + 1] in _HEAD_FOLLOWERS or words[k + 1][:1].isdigit())):
             heads = [h for h in RELATION_HEADS if DamerauLevenshtein.distance(h, w) == 1]
+            if len(heads) > 1:  # "nexr to": next, as "next to" is a relation phrase and "near to" is not
+                heads = [h for h in heads if any(p.startswith(f"{h} {words[k + 1]}") for p in SYNONYMS)] or heads
             if len(heads) > 1:  # "eest": east or west? keep the first letter
                 heads = [h for h in heads if h[0] == w[0]]
             hit = (heads[0],) if len(heads) == 1 else None
@@ -182,8 +187,15 @@ def normalize(text: str, names: tuple[str, ...] = ()) -> str:
         out.append(w)
         k += 1
     t = " ".join(out)
+    t = re.sub(*IS_CONTRACTION, t)  # "bag's" before a word only now spelt right
     # a bare number right after a relation phrase is a building: "near 8" -> "near building 8"
-    return RELATION_NUMBER.sub(r"\1 building \2", t)
+    t = RELATION_NUMBER.sub(r"\1 building \2", t)
+    # ... and one listed after a building: "by building 3 or 4" -> "by building 3 or building 4"
+    while True:
+        t2 = re.sub(r"(\bbuilding \d+\s*(?:,|or|and|nor|, or|, and)\s*)(\d+)\b", r"\1building \2", t)
+        if t2 == t:
+            return t
+        t = t2
 
 
 #: synonyms rewritten to the canonical words (longest first)
@@ -203,8 +215,10 @@ def canonical_words(t: str) -> str:
     return re.sub(r"\bnot not\b ?", "", t)
 
 
-CORRECTION_RE = re.compile(r"\b(?:sorry|oops|no wait|wait|i mean|i meant|correction|rather|scratch that|"
-                           r"make that|actually)\b[\s,]*(?:i mean|i meant)?[\s,]*")
+CORRECTION_RE = re.compile(r"(?:\b(?:sorry|oops|no wait|wait|i mean|i meant|correction|rather|scratch that|make that|"
+                           r"actually|my mistake|my bad)\b|(?:[-,;]|\.\.+)\s*no\b\s*,?(?=\s*(?:building \d|\d)))"
+                           r"[\s,.]*(?:i mean|i meant)?[\s,]*")
+_RELATION_START = re.compile(r"\b(" + "|".join(re.escape(p) for p in sorted(SYNONYMS, key=len, reverse=True)) + r")\b")
 _BUILDING_RE = re.compile(r"\bbuilding (\d+)\b")
 
 
@@ -218,9 +232,12 @@ def apply_corrections(t: str) -> str:
         head, tail = t[:m.start()], t[m.end():]
         num = re.match(r"\s*(?:building )?(\d+)\b(.*)", tail)
         last = list(_BUILDING_RE.finditer(head))
+        rels_head, rel_tail = list(_RELATION_START.finditer(head)), _RELATION_START.match(tail.strip())
         if num and last:
             lb = last[-1]
             head = head[:lb.start()] + f"building {num.group(1)}" + head[lb.end():]
-            t = head.rstrip(" ,") + num.group(2)
+            t = head.rstrip(" ,.-") + num.group(2)
+        elif rels_head and rel_tail:  # "in front of building 11, correction, behind building 11"
+            t = head[:rels_head[-1].start()] + tail.strip()
         else:
-            t = head + " " + tail
+            t = head.rstrip(" ,.-") + " " + tail
