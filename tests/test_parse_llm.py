@@ -47,6 +47,13 @@ def test_mentions_fix_polarity_and_keep_order():
     assert find_mentions(prepare("keep searching", IDS), IDS).empty
     m = find_mentions(prepare("the bag is a stone's throw from building 5", IDS), IDS)
     assert m.relations == ("?",)  # wording the table does not know: the model picks the relation
+    m = find_mentions(prepare("the person is behind building 9 and it is near building 3", IDS), IDS)
+    assert [s.targets for s in m.slots] == [("person",), ("person", "bag")]  # "it": the model resolves it
+    assert [s.places for s in m.slots] == [("building 9",), ("building 3",)]  # named in its own clause
+    m = find_mentions(prepare("checked behind bldg 8 and around 9, no bag there", IDS), IDS)
+    assert m.relations == ("not behind", "not around")  # what was searched is empty
+    m = find_mentions(prepare("there is a bag and a person behind building 7", IDS), IDS)
+    assert [(s.targets, s.relation) for s in m.slots] == [(("bag",), "behind"), (("person",), "behind")]
 
 
 @pytest.mark.parametrize("ctx", [IDS, NAMED], ids=["ids", "named"])
@@ -61,12 +68,12 @@ def test_every_grammar_decodes_to_text_that_parses(parsers, ctx):
             assert all(ph not in g for ph in ("{FACTS}", "{RELATIONS}", "{LANDMARKS}", "{TARGETS}"))
             raw = parsers["full"].raw(t, ctx, m)
             facts = raw.split("; ")
-            assert len(facts) == len(m.relations) <= MAX_FACTS
-            for f, rel in zip(facts, m.relations):
+            assert len(facts) == len(m.slots) <= MAX_FACTS
+            for f, slot in zip(facts, m.slots):
                 tg, _, rest = f.partition(" is ")
-                assert tg in m.targets
-                assert rest.startswith(rel.removesuffix("?"))
-                assert any(rest.endswith(" " + lm) for lm in m.landmarks + m.unknown)
+                assert tg in slot.targets
+                assert rest.startswith(slot.relation.removesuffix("?"))
+                assert any(rest.endswith(" " + lm) for lm in slot.places)
         raw = parsers["whole-map"].raw(t or "x", ctx)
         assert raw == "none" or all(
             f.partition(" is ")[0] in ctx.targets and any(f.endswith(" " + lm) for lm in ctx.landmarks + (UNKNOWN_PLACE,))

@@ -60,7 +60,7 @@ class PromptFileError(ChatsearchError):
 #: prepositional idioms that name no place ("at least", "by the way", "in fact"): dropped before
 #: relations are looked for, so "in" / "at" / "by" in them is never a relation
 IDIOMS = re.compile(r"\b(?:at (?:all|least|most|once|first|last|the moment|this point|any rate|the same time|times)|"
-                    r"by (?:the way|now|far|chance|accident|then)|in (?:fact|general|case|any case|a hurry|sight|"
+                    r"by (?:the way|now|far|chance|accident|then)|(?:at|in|by) (?:either|both|any of them|all of them|each)|in (?:fact|general|case|any case|a hurry|sight|"
                     r"view|my opinion|charge|touch|time|the meantime|the end|a minute|a sec|a second|a moment|"
                     r"particular|short|total|person|public|advance|theory|practice))\b")
 

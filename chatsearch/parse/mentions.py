@@ -29,7 +29,7 @@ from chatsearch.vocab import RELATIONS
 REL_RE = re.compile(r"\b(" + "|".join(re.escape(r) for r in sorted(RELATIONS, key=len, reverse=True)) + r")\b")
 BUILDING_RE = re.compile(r"\bbuilding (\d+)\b")
 CLAUSE_END = re.compile(r"\s*(?:\bbut\b|\band\b|\bor\b|;|,|\.|!|\?|:)\s*")
-SPLIT_RE = re.compile(r"\s*(?:(?=\bnor\b)|\bbut\b|\band\b|\bor\b|\balso\b|\bwhile\b|;|,|\.|!|\?|:|\bthough\b|"
+SPLIT_RE = re.compile(r"\s*(?:(?=\bnor\b)|(?<=\s)-(?=\s)|\bbut\b|\band\b|\bor\b|\balso\b|\bwhile\b|;|,|\.|!|\?|:|\bthough\b|"
                       r"\bhowever\b)\s*")
 NEG_RE = re.compile(r"\b(not|no|never|nowhere|nothing|none|neither|nor|without|doubt)\b")
 EMPTY_RE = re.compile(r"\b(?:is|are|looks|seems|was)\s+(?:empty|clear)\b")
@@ -106,6 +106,8 @@ def _unknown_after(rest: str, ctx: ParseContext) -> str | None:
     return " ".join(words[:3])
 
 
+NOTHING_RE = re.compile(r"^(?:(?:but|and|so)\s+)?(?:there\s+(?:is|was)\s+)?(?:no|nothing|not)\b(?:\s+(?:bag|backpack|person|"
+                        r"sign|trace|one|there|here|of|it|at all|found|seen|visible|anywhere))*\s*$")
 VERB_RE = re.compile(r"\b(?:is|are|was|were|be|been|see|saw|seen|looks?|seems?|try|check)\b")
 
 
@@ -132,6 +134,8 @@ def find_mentions(t: str, ctx: ParseContext) -> Mentions:
     seen_places: list[str] = []  # places named so far, known or not
     seen_targets: list[str] = [ctx.targets[0]]
     last: Slot | None = None
+    pending: list[str] = []  # targets of a clause that has no relation yet
+    sentence_starts = [0]  # slot index where each sentence begins
     for delim, c in _clauses(t):
         found = list(REL_RE.finditer(c))
         names = _names(c, ctx)
@@ -169,6 +173,19 @@ def find_mentions(t: str, ctx: ParseContext) -> Mentions:
             else:  # a reference: the model picks among the places named so far (else any named)
                 places = tuple(dict.fromkeys(reversed(seen_places))) or tuple(dict.fromkeys(n for _, n in _names(t, ctx)))
             new.append(Slot(neg + m.group(1), tgs, places))
+        if (not found and not names and NOTHING_RE.match(c.strip()) and slots and not new
+                and (tg_here is None or tg_here in slots[-1].targets)):
+            # "checked behind building 8 , no bag there": what was just searched is empty
+            first = max((i for i, d in enumerate(sentence_starts) if d <= len(slots)), default=0)
+            start = sentence_starts[first]
+            slots[start:] = [Slot(sl.relation if sl.relation.startswith("not ") else "not " + sl.relation,
+                                  sl.targets, sl.places) for sl in slots[start:]]
+        if pending and new and delim == "and" and tg_here and tg_here not in pending:
+            # "there is a bag and a backpack behind building 7": both targets
+            new = [Slot(sl.relation, (tg,), sl.places) for tg in pending for sl in new] + new
+        pending = [tg_here] if not found and not names and tg_here and not new and last is None else []
+        if delim in (".", "!", "?", ";"):
+            sentence_starts.append(len(slots))
         for sl in new:
             seen_places += [p for p in sl.places if len(sl.places) == 1]
         seen_places += [n for _, n in names]

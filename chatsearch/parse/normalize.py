@@ -215,9 +215,9 @@ def canonical_words(t: str) -> str:
     return re.sub(r"\bnot not\b ?", "", t)
 
 
-CORRECTION_RE = re.compile(r"(?:\b(?:sorry|oops|no wait|wait|i mean|i meant|correction|rather|scratch that|make that|"
+CORRECTION_RE = re.compile(r"(?:\b(?:sorry|oops|no wait|wait|i meant|i mean|correction|rather|scratch that|make that|"
                            r"actually|my mistake|my bad)\b|(?:[-,;]|\.\.+)\s*no\b\s*,?(?=\s*(?:building \d|\d)))"
-                           r"[\s,.]*(?:i mean|i meant)?[\s,]*")
+                           r"[\s,.:;-]*(?:\bi meant\b|\bi mean\b)?[\s,:]*")
 _RELATION_START = re.compile(r"\b(" + "|".join(re.escape(p) for p in sorted(SYNONYMS, key=len, reverse=True)) + r")\b")
 _BUILDING_RE = re.compile(r"\bbuilding (\d+)\b")
 
@@ -232,12 +232,15 @@ def apply_corrections(t: str) -> str:
         head, tail = t[:m.start()], t[m.end():]
         num = re.match(r"\s*(?:building )?(\d+)\b(.*)", tail)
         last = list(_BUILDING_RE.finditer(head))
-        rels_head, rel_tail = list(_RELATION_START.finditer(head)), _RELATION_START.match(tail.strip())
+        rels_head, rel_tail = list(_RELATION_START.finditer(head)), _RELATION_START.match(re.sub(r"^(?:not|no)\s+", "", tail.strip()))
         if num and last:
             lb = last[-1]
             head = head[:lb.start()] + f"building {num.group(1)}" + head[lb.end():]
             t = head.rstrip(" ,.-") + num.group(2)
         elif rels_head and rel_tail:  # "in front of building 11, correction, behind building 11"
-            t = head[:rels_head[-1].start()] + tail.strip()
+            cut = head[:rels_head[-1].start()]
+            if re.match(r"(?:not|no)\b", tail.strip()):  # "not by 6, i mean not by 8": one negation
+                cut = re.sub(r"\b(?:not|no)\s*$", "", cut)
+            t = cut + tail.strip()
         else:
             t = head.rstrip(" ,.-") + " " + tail
