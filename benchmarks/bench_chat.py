@@ -30,7 +30,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sentences", type=int, default=30)
     ap.add_argument("--width", type=int, default=140)
-    ap.add_argument("--parser", default="rules")
+    ap.add_argument("--parser", default="llm", help="llm (the default parser) or rules")
     args = ap.parse_args()
     parser, grounder = get_parser(args.parser), _default_grounder(None)
     session = SearchSession(random_scenario(DEFAULT_MAP, 0), parser, grounder, seed=0)

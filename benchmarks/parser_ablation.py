@@ -7,6 +7,8 @@ Rows (chatsearch/parse/llm.py, ``mode``):
   raw        the fact-format prompt on the raw sentence, whole map in the grammar
   whole-map  + deterministic normalisation (typos, numbers, building references, synonyms)
   full       + the per-sentence grammar from the sentence's mentions (the default parser)
+  slots      the same front end with no model: every slot takes its first target and place, an
+             open slot (unknown wording) is dropped -- what the model itself buys is full - slots
 
 For ``full`` it also counts the sentences that reached the model and those whose grammar left
 the model a choice (more than one target or place, or an open relation slot).
@@ -30,6 +32,32 @@ from chatsearch.parse.mentions import OPEN, find_mentions
 from chatsearch.parse.rules import RuleParser
 
 
+class SlotsOnly:
+    """The full pipeline's deterministic front end with no model (the ablation's last row)."""
+
+    name = "slots"
+
+    def parse(self, text, ctx):
+        from chatsearch.errors import UnknownLandmark
+        from chatsearch.parse.base import check_length
+        from chatsearch.vocab import Observation
+
+        check_length(text)
+        m = find_mentions(prepare(text, ctx), ctx)
+        if m.empty:
+            return []
+        out = []
+        for sl in m.slots:
+            if sl.relation.endswith(OPEN):
+                continue
+            if sl.places[0] not in ctx.landmarks:
+                raise UnknownLandmark(sl.places[0], [])
+            o = Observation(sl.targets[0], sl.relation.removeprefix("not "), sl.places[0], sl.relation.startswith("not "))
+            if o not in out:
+                out.append(o)
+        return out
+
+
 def choices(records) -> tuple[int, int]:
     """(sentences with something to ground, those whose grammar leaves the model a choice)."""
     grounded = choice = 0
@@ -38,15 +66,14 @@ def choices(records) -> tuple[int, int]:
         if m.empty:
             continue
         grounded += 1
-        choice += (len(m.targets) > 1 or len(m.landmarks) + len(m.unknown) > 1
-                   or any(x.endswith(OPEN) for x in m.relations))
+        choice += any(len(sl.targets) > 1 or len(sl.places) > 1 or sl.relation.endswith(OPEN) for sl in m.slots)
     return grounded, choice
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("file", nargs="?", default="tests/data/parse_dev.jsonl")
-    ap.add_argument("--modes", default="rules," + ",".join(reversed(MODES)))
+    ap.add_argument("--modes", default="rules," + ",".join(reversed(MODES)) + ",slots")
     ap.add_argument("--json", default=None, help="write the rows here")
     args = ap.parse_args()
     records = load_benchmark(args.file)
@@ -54,15 +81,15 @@ def main() -> None:
     rows = {}
     for mode in args.modes.split(","):
         t = time.perf_counter()
-        parser = RuleParser() if mode == "rules" else LlamaParser(mode=mode)
+        parser = {"rules": RuleParser, "slots": SlotsOnly}.get(mode, lambda: LlamaParser(mode=mode))()
         load_s = time.perf_counter() - t
-        if mode != "rules":
+        if mode not in ("rules", "slots"):
             parser.parse("the bag is near building 1", records[0].context)  # fill the prompt cache
         with con.status(f"{mode} on {len(records)} sentences"):
             rep = evaluate_parser(parser, records)
         s = rep.summary(mode, getattr(parser, "model_path", None))
         s["load_s"] = load_s
-        if mode != "rules":
+        if hasattr(parser, "calls"):
             s["model_calls"] = parser.calls - 1
         rows[mode] = s
         con.print(f"{mode}: {s['accuracy']:.1%} ({s['n']} records), median {s['latency_ms']['median']:.0f} ms")
