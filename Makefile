@@ -42,6 +42,7 @@ bench: install
 	$(BIN)/python benchmarks/bench_world.py
 	$(BIN)/python benchmarks/bench_ground.py
 	$(BIN)/python benchmarks/bench_chat.py
+	$(BIN)/python benchmarks/bench_parse.py tests/data/parse_heldout.jsonl
 
 clean-venv:
 	rm -rf $(VENV)
