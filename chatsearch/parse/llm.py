@@ -4,20 +4,23 @@ so every output is well-formed and names only things that exist.
 
 Pipeline (``mode="full"``, the default):
 
-1. deterministic normalisation (``normalize``): case, Unicode, contractions, typos, numbers
-   written as words, building references ("bldg 12", "#12", "b12"), corrections ("building 4,
-   sorry, I mean 5"), relation synonyms rewritten to the canonical words ("beside" -> "next
-   to", "outside" -> "not inside");
-2. the mentions (``mentions.find_mentions``): the relations, landmarks, unknown places and
-   targets the sentence names. They fill the grammar template ``grammars/observations.gbnf``;
-   a sentence that names no relation or no place gives ``[]`` without calling the model;
+1. deterministic normalisation (``prepare``: ``normalize`` -- case, Unicode, contractions,
+   typos, numbers written as words, building references ("bldg 12", "#12", "b12") --, then
+   corrections ("building 4, sorry, I mean 5"), prepositional idioms that name no place ("at
+   least", "by the way") dropped, relation synonyms rewritten to the canonical words ("beside"
+   -> "next to", "outside" -> "not inside"));
+2. the slots (``mentions.find_mentions``): one fact per relation phrase, its relation and
+   polarity fixed by the negation scope of its clause, its place and target fixed when its own
+   clause names them, else a choice among those named before (a reference); wording the
+   relation table does not know is an open slot. They fill ``grammars/observations.gbnf``; a
+   sentence that names no relation or no place gives ``[]`` without calling the model;
 3. the chat prompt of ``prompts/parse.txt`` (system message and examples, rendered with the
    GGUF's own chat template; the examples are normalised like any input). The prefix is the
    same for every sentence, so llama.cpp keeps it in the KV cache and evaluates only the new
    sentence;
-4. a greedy decode under the grammar: "bag is not near building 4; bag is behind building 2". The
-   model decides which mentions are observations, their polarity, the landmark each relation
-   belongs to (pronouns) and the target;
+4. a greedy decode under that grammar: "bag is not near building 4; bag is behind building 2".
+   The model resolves the references and picks the relation of open slots; everything else
+   the grammar already fixes (``benchmarks/parser_ablation.py`` measures what each part buys);
 5. the facts become ``Observation`` s; a fact about an unknown place raises ``UnknownLandmark``
    with the closest known names.
 
@@ -60,9 +63,11 @@ class PromptFileError(ChatsearchError):
 #: prepositional idioms that name no place ("at least", "by the way", "in fact"): dropped before
 #: relations are looked for, so "in" / "at" / "by" in them is never a relation
 IDIOMS = re.compile(r"\b(?:at (?:all|least|most|once|first|last|the moment|this point|any rate|the same time|times)|"
-                    r"by (?:the way|now|far|chance|accident|then)|(?:at|in|by) (?:either|both|any of them|all of them|each)|in (?:fact|general|case|any case|a hurry|sight|"
-                    r"view|my opinion|charge|touch|time|the meantime|the end|a minute|a sec|a second|a moment|"
-                    r"particular|short|total|person|public|advance|theory|practice))\b")
+                    r"by (?:the way|now|far|chance|accident|then)|"
+                    r"(?:at|in|by) (?:either|both|any of them|all of them|each)|"
+                    r"in (?:fact|general|case|any case|a hurry|sight|view|my opinion|charge|touch|time|the meantime|"
+                    r"the end|a minute|a sec|a second|a moment|particular|short|total|person|public|advance|theory|"
+                    r"practice))\b")
 
 
 def prepare(text: str, ctx: ParseContext) -> str:

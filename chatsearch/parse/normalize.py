@@ -71,7 +71,7 @@ def _number(words: list[str], k: int) -> tuple[int | None, int]:
 
 
 #: short or fused forms the fuzzy matcher cannot reach
-MISSPELLINGS = {"infront": "in front", "frm": "from", "fom": "from", "nxt": "next", "nxt": "next", "ner": "near", "neer": "near", "nere": "near", "nr": "near", "bhind": "behind", "nearby": "near", "besides": "beside",
+MISSPELLINGS = {"infront": "in front", "frm": "from", "fom": "from", "nxt": "next", "ner": "near", "neer": "near", "nere": "near", "nr": "near", "bhind": "behind", "nearby": "near", "besides": "beside",
                 "accross": "across", "opp": "opposite", "w/": "with", "thru": "through", "isnot": "is not"}
 
 
@@ -80,11 +80,12 @@ MISSPELLINGS = {"infront": "in front", "frm": "from", "fom": "from", "nxt": "nex
 RELATION_HEADS = ("north", "south", "east", "west", "next", "near", "across", "behind", "inside", "outside",
                   "around", "beside", "opposite", "front", "far", "away", "close")
 _HEAD_FOLLOWERS = {"of", "from", "to", "the", "it", "there", "building", "bldg", "a", "an"}
-#: ordinary words one edit from a relation head, never corrected into it
+#: ordinary words close to a keyword ("least" / "east"), never corrected into one
 COMMON_NEAR_HEADS = {"last", "best", "rest", "test", "fast", "past", "vast", "cast", "nest", "text", "neat", "hear",
                      "bear", "year", "wear", "dear", "gear", "tear", "fear", "wast", "went", "want", "wait", "beat",
                      "seat", "heat", "meat", "fat", "car", "bar", "jar", "war", "ear", "nearly", "farm", "fare",
-                     "fire", "free", "clone", "close", "front", "frost", "north", "worth", "youth", "mouth", "south"}
+                     "fire", "free", "clone", "front", "frost", "worth", "youth", "mouth", "least", "beast", "feast",
+                     "yeast", "rear", "earth", "ahead", "aside", "along", "among", "inner", "insight"}
 _GLUE = {"to", "of", "from", "in", "at", "by", "is", "the", "a", "building"}  # parts of fused words
 
 
@@ -119,7 +120,7 @@ def fix_typos(words: list[str], extra: set[str]) -> list[str]:
         if w in MISSPELLINGS:
             out.extend(MISSPELLINGS[w].split())
             continue
-        if len(w) < 4 or w in vocab_set or not w.isalpha():
+        if len(w) < 4 or w in vocab_set or not w.isalpha() or w in COMMON_NEAR_HEADS:
             out.append(w)
             continue
         fused = _split_fused(w, vocab_set)
