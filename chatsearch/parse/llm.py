@@ -267,5 +267,5 @@ def _unknown_phrase(t: str, relation: str) -> str:
 
 
 @register("llm")
-def _make(llm: str | None = None, model_path: str | None = None, **_):
-    return LlamaParser(model_path or llm)
+def _make(llm: str | None = None, model_path: str | None = None, n_threads: int = 2, **_):
+    return LlamaParser(model_path or llm, n_threads=n_threads)

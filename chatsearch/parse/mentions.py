@@ -1,20 +1,27 @@
-"""What a normalised sentence mentions: the candidates the LLM parser's per-sentence grammar may
-choose from.
+"""The slots of a normalised sentence: what the LLM parser's per-sentence grammar lets the model
+write, one fact per slot.
 
-The LLM decides which mentions make observations, their polarity, which landmark a relation
-belongs to (pronouns included) and which target it is about; this module only lists what the
-sentence names, so the grammar can refuse anything else:
+``find_mentions(text, ctx)`` reads canonical text (``llm.prepare``) clause by clause (clauses end
+at but, and, or, nor, commas, dashes and sentence marks) and makes one ``Slot`` per relation
+phrase, in order:
 
-- ``relations``: the relation phrases that occur (after ``canonical_words``), each with its
-  polarity from the negation scope of its clause: ``"near"`` or ``"not near"``. A negation cue
-  (not, no, never, nowhere, nothing, nor, neither, without, doubt) before the phrase in the same
-  clause, or "... is empty" after it, negates it; clauses end at but, and, or, commas and
-  sentence marks. A clause that names only a landmark ("..., not building 4") repeats the
-  last relation;
-- ``landmarks``: map names that occur (``building N`` ids and named landmarks);
-- ``unknown``: what follows a relation phrase when it names nothing on the map ("the fountain",
-  "building 20" on a 14-building map) -- choosing it raises ``UnknownLandmark``;
-- ``targets``: the context's targets the sentence names, and always the default (first) one.
+- its relation and polarity: a negation cue before the phrase in its clause (not, no, never,
+  nowhere, nothing, none, neither, nor, without, doubt), or "... is empty" after it, negates
+  it; an "or" clause with no verb of its own carries the last negation on ("not in front of
+  building 7 or behind it"); "checked behind building 8, no bag there" negates what the
+  sentence had just placed;
+- its place: the map name after the phrase in its clause, else an unknown place named there
+  ("the fountain", "building 20" on a 14-building map: choosing it raises ``UnknownLandmark``),
+  else a name before it in the clause; with none of these (a reference, "in front of it") the
+  places named so far are the model's choice;
+- its targets: the target its clause names, else the targets named so far (the model resolves
+  "it").
+
+Clauses without a relation phrase: a place with unknown wording before it ("a stone's throw
+from building 5") is an open slot (``OPEN``: the model picks the relation); a bare place ("...,
+not building 4") repeats the last relation; another target with "not" / "too" / a bare "is"
+("but the backpack is not") repeats it for that target; "there is a bag and a backpack behind
+building 7" gives both targets the relation.
 """
 
 from __future__ import annotations

@@ -107,7 +107,8 @@ def _parts(cfg: ExperimentConfig):
 
     key = (cfg.parser, cfg.grounder)
     if key not in _PARTS:
-        _PARTS[key] = (get_parser(cfg.parser), get_grounder(cfg.grounder))
+        # one llama.cpp thread per worker too: a pool of workers must not oversubscribe the cores
+        _PARTS[key] = (get_parser(cfg.parser, n_threads=1), get_grounder(cfg.grounder))
     if "torch" in sys.modules:  # one thread wherever it runs: identical likelihoods, whatever the worker
         sys.modules["torch"].set_num_threads(1)
     return _PARTS[key]
