@@ -27,7 +27,10 @@ def main() -> None:
     parser = LlamaParser(args.llm, n_threads=args.threads)
     load = time.perf_counter() - t
     t = time.perf_counter()
-    parser.parse("the bag is near building 1", records[0].context)
+    try:
+        parser.parse("the bag is near building 1", records[0].context)
+    except UnknownLandmark:  # a map without a building 1: the prefix is cached all the same
+        pass
     first = time.perf_counter() - t
     lat = []
     for r in records:

@@ -171,3 +171,17 @@ def test_default_parser_falls_back_to_rules_with_a_warning(monkeypatch, capsys):
     monkeypatch.setenv("CHATSEARCH_LLM", "/nonexistent/model.gguf")  # asked for: an error, not a fallback
     assert main(["parse", "near building 3"]) == 2
     assert "CHATSEARCH_LLM /nonexistent/model.gguf: no such file" in capsys.readouterr().err
+
+
+def test_parse_eval_on_a_map_without_building_1(tmp_path, capsys):
+    """The prompt-cache warm-up must not trip over a context that has no "building 1"."""
+    from chatsearch.cli import main
+
+    f = tmp_path / "k.jsonl"
+    f.write_text(json.dumps({"id": "k1", "sentence": "the bag's not near kiasma", "targets": ["bag"],
+                             "landmarks": ["kiasma", "sanomatalo"],
+                             "expected": [{"target": "bag", "relation": "near", "landmark": "kiasma",
+                                           "negated": True}]}) + "\n")
+    assert main(["parse-eval", str(f), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["parser"] == "llm" and s["accuracy"] == 1.0
