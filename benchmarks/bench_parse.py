@@ -27,10 +27,7 @@ def main() -> None:
     parser = LlamaParser(args.llm, n_threads=args.threads)
     load = time.perf_counter() - t
     t = time.perf_counter()
-    try:
-        parser.parse("the bag is near building 1", records[0].context)
-    except UnknownLandmark:  # a map without a building 1: the prefix is cached all the same
-        pass
+    parser.warm_up(records[0].context)
     first = time.perf_counter() - t
     lat = []
     for r in records:

@@ -26,7 +26,6 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from chatsearch.errors import UnknownLandmark
 from chatsearch.parse.evaluate import evaluate_parser, load_benchmark
 from chatsearch.parse.llm import MODES, LlamaParser, prepare
 from chatsearch.parse.mentions import OPEN, find_mentions
@@ -84,11 +83,8 @@ def main() -> None:
         t = time.perf_counter()
         parser = {"rules": RuleParser, "slots": SlotsOnly}.get(mode, lambda: LlamaParser(mode=mode))()
         load_s = time.perf_counter() - t
-        if mode not in ("rules", "slots"):
-            try:  # fill the prompt cache
-                parser.parse("the bag is near building 1", records[0].context)
-            except UnknownLandmark:
-                pass
+        if hasattr(parser, "warm_up"):  # fill the prompt cache
+            parser.warm_up(records[0].context)
         with con.status(f"{mode} on {len(records)} sentences"):
             rep = evaluate_parser(parser, records)
         s = rep.summary(mode, getattr(parser, "model_path", None))

@@ -374,11 +374,8 @@ def _parse_eval(args) -> int:
 
     records = load_benchmark(args.file)
     parser = _make_parser(args.parser, args.llm)
-    if parser.name == "llm":  # fill the prompt cache, so the first record's latency is like the rest
-        try:
-            parser.parse("the bag is near building 1", records[0].context)
-        except ChatsearchError:
-            pass  # a map without a building 1: the prefix is cached all the same
+    if hasattr(parser, "warm_up"):  # the prompt prefix cached: the first record's latency is like the rest
+        parser.warm_up(records[0].context)
     with _RichProgress() as prog:
         rep = evaluate_parser(parser, records, progress=prog)
     s = rep.summary(parser.name, getattr(parser, "model_path", None))

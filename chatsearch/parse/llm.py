@@ -196,6 +196,12 @@ class LlamaParser:
         self.calls += 1
         return out["choices"][0]["message"]["content"] or ""
 
+    def warm_up(self, ctx: ParseContext) -> None:
+        """Parse one throw-away sentence about the context's first place, so the prompt prefix
+        is in the KV cache before the first real sentence."""
+        if ctx.landmarks:
+            self.parse(f"the {ctx.targets[0]} is near {ctx.landmarks[0]}", ctx)
+
     # -- the parser --------------------------------------------------------------------------
     def parse(self, text: str, context: ParseContext) -> list[Observation]:
         check_length(text)

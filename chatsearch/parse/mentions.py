@@ -137,6 +137,7 @@ def _target_in(c: str, ctx: ParseContext) -> str | None:
 
 def find_mentions(t: str, ctx: ParseContext) -> Mentions:
     """The answer's slots and the candidates in normalised, canonical text ``t``."""
+    everywhere = [n for _, n in _names(t, ctx)]
     slots: list[Slot] = []
     seen_places: list[str] = []  # places named so far, known or not
     seen_targets: list[str] = [ctx.targets[0]]
@@ -178,13 +179,12 @@ def find_mentions(t: str, ctx: ParseContext) -> Mentions:
             elif before:
                 places = (before[-1],)
             else:  # a reference: the model picks among the places named so far (else any named)
-                places = tuple(dict.fromkeys(reversed(seen_places))) or tuple(dict.fromkeys(n for _, n in _names(t, ctx)))
+                places = tuple(dict.fromkeys(reversed(seen_places))) or tuple(dict.fromkeys(everywhere))
             new.append(Slot(neg + m.group(1), tgs, places))
         if (not found and not names and NOTHING_RE.match(c.strip()) and slots and not new
                 and (tg_here is None or tg_here in slots[-1].targets)):
             # "checked behind building 8 , no bag there": what was just searched is empty
-            first = max((i for i, d in enumerate(sentence_starts) if d <= len(slots)), default=0)
-            start = sentence_starts[first]
+            start = sentence_starts[-1]
             slots[start:] = [Slot(sl.relation if sl.relation.startswith("not ") else "not " + sl.relation,
                                   sl.targets, sl.places) for sl in slots[start:]]
         if pending and new and delim == "and" and tg_here and tg_here not in pending:
@@ -201,10 +201,9 @@ def find_mentions(t: str, ctx: ParseContext) -> Mentions:
         slots += new
         last = new[-1] if new else last
     slots = [sl for sl in slots if sl.places][:MAX_FACTS]
-    names = [n for _, n in _names(t, ctx)]
-    lms = [n for n in names if n in ctx.landmarks]
-    unknown = [n for n in names if n not in ctx.landmarks] + [p for sl in slots for p in sl.places
-                                                              if p not in ctx.landmarks and p not in names]
+    lms = [n for n in everywhere if n in ctx.landmarks]
+    unknown = [n for n in everywhere if n not in ctx.landmarks] + [p for sl in slots for p in sl.places
+                                                                   if p not in ctx.landmarks and p not in everywhere]
     uniq = lambda xs: tuple(dict.fromkeys(xs))  # noqa: E731 (order kept, duplicates dropped)
     tg = [ctx.targets[0]] + [x for x in ctx.targets[1:] if re.search(r"\b" + re.escape(x) + r"s?\b", t)]
     return Mentions(tuple(slots), uniq(lms), uniq(unknown), uniq(tg))
