@@ -82,3 +82,34 @@ def test_distance_channels_match_brute_force(two_blocks):
                 rr, cc = np.nonzero(binary[k])
                 want_k = np.sqrt((rr - i) ** 2 + (cc - j) ** 2).min() * grid.cell if len(rr) else DISTANCE_CLIP * DISTANCE_SCALE_M
                 assert d[k, i, j] == pytest.approx(min(want_k, DISTANCE_CLIP * DISTANCE_SCALE_M), abs=1e-3)
+
+
+def test_reference_channels_name_its_own_entrances_and_front_road():
+    from chatsearch.world.raster import DISTANCE_CLIP, DISTANCE_SCALE_M, front_road, reference_channels
+
+    m = load_map("helsinki-paasivuorenkatu")
+    grid = Grid.for_map(m, 4.0)
+    X, Y = grid.centers()
+    with_ent = [b for b in m.buildings if b.entrances]
+    assert with_ent and m.roads
+    for b in with_ent[:3]:
+        d = reference_channels(m, b.id, grid) * DISTANCE_SCALE_M
+        road = front_road(m, b)
+        # the front road is the one whose centre line is nearest the footprint
+        assert road.centerline.distance(b.footprint) == pytest.approx(min(r.centerline.distance(b.footprint) for r in m.roads))
+        cap = DISTANCE_CLIP * DISTANCE_SCALE_M
+        for i, j in [(0, 0), (10, 20), (25, 25), (grid.shape[0] - 1, grid.shape[1] - 1)]:
+            p = Point(X[i, j], Y[i, j])
+            want_e = min(Point(e).distance(p) for e in b.entrances)  # its own entrances, not the map's
+            assert d[0, i, j] == pytest.approx(min(want_e, cap), abs=1e-3)
+            assert d[1, i, j] == pytest.approx(min(road.centerline.distance(p), cap), abs=1e-3)
+
+
+def test_reference_channels_without_entrances_or_roads(two_blocks):
+    from chatsearch.world.raster import DISTANCE_CLIP, reference_channels
+
+    from dataclasses import replace
+
+    bare = replace(two_blocks, buildings=tuple(replace(b, entrances=()) for b in two_blocks.buildings), roads=(), _cache={})
+    d = reference_channels(bare, "A", Grid.for_map(bare, 1.0))
+    assert d.shape[0] == 2 and np.all(d == DISTANCE_CLIP)

@@ -23,7 +23,7 @@ import numpy as np
 import shapely
 import shapely.ops
 
-from chatsearch.world.raster import grid_boundary_distance
+from chatsearch.world.raster import front_road, grid_boundary_distance
 from chatsearch.world.types import Building, Map
 
 COMPASS = {"north of": (0.0, 1.0), "south of": (0.0, -1.0), "east of": (1.0, 0.0), "west of": (-1.0, 0.0)}
@@ -171,12 +171,9 @@ class LandmarkFeatures:
     @cached_property
     def street(self):
         """(unit normal towards the nearest road, distance face->road centre, road width) or None."""
-        roads = self.map.roads
-        if not roads:
+        road = front_road(self.map, self.building)
+        if road is None:
             return None
-        d = shapely.distance(np.asarray([r.centerline for r in roads], dtype=object), self.building.footprint)
-        k = int(np.argmin(d))
-        road = roads[k]
         p_b, p_r = shapely.ops.nearest_points(self.building.footprint, road.centerline)
         n = np.array([p_r.x - p_b.x, p_r.y - p_b.y])
         if np.hypot(*n) < 1e-6:  # the centre line touches the building: face away from its centre

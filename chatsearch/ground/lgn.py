@@ -3,9 +3,11 @@
 Frames. A network sees a square *window* of ``WINDOW_PX`` x ``WINDOW_PX`` cells of
 ``WINDOW_CELL_M`` metres centred on the reference landmark's centroid (so every input is
 landmark-centred), rasterised into the four channels of ``chatsearch.world.raster``
-(``[reference, other buildings, entrances, roads]``, row 0 = south) and, by default, four
-distance channels (``distance_channels``: signed distance to the reference outline, distance to
-other buildings, entrances and roads), so that the pooled features carry metric geometry. A query location is
+(``[reference, other buildings, entrances, roads]``, row 0 = south), four distance channels
+(``distance_channels``: signed distance to the reference outline, distance to other buildings,
+entrances and roads), so that the pooled features carry metric geometry, and, by default, two
+reference channels (``reference_channels``: distance to the landmark's *own* entrances and to
+its front road), which say which entrances and which street belong to the landmark. A query location is
 given in window pixel coordinates ``(px, py)`` = ((x - x0) / cell, (y - y0) / cell), the
 window's south-west corner ``(x0, y0)`` being pixel (0, 0) (row index = py).
 
@@ -13,7 +15,7 @@ Parts (assembled by ``build_lgn`` from pieces passed in):
 
 - **backbone**: map ``[B, C, S, S]`` -> feature maps ``{name: [B, C_l, S/s_l, S/s_l]}``;
   FP-LGN: four conv stages (strides 1, 2, 4, 8) feeding torchvision's
-  ``FeaturePyramidNetwork``; C-LGN: torchvision ``resnet34`` (conv1 takes 4 channels), its last
+  ``FeaturePyramidNetwork``; C-LGN: torchvision ``resnet34`` (conv1 takes the input channels), its last
   stage only (stride 32).
 - **pooler**: torchvision ``roi_align`` of a square box around each query on every level
   (box side ``ROI_BOXES_M[l]`` metres), 2 x 2 bins (the average pooling of the paper's 4 x 4
@@ -47,7 +49,7 @@ WINDOW_CELL_M = 2.0
 @dataclass(frozen=True)
 class LGNConfig:
     arch: str = "fplgn"               # "fplgn" or "clgn"
-    in_channels: int = 8              # 4 map channels + 4 distance channels (or 4: map only)
+    in_channels: int = 10             # 4 map + 4 distance + 2 reference channels (8: no reference, 4: map only)
     window_px: int = WINDOW_PX
     cell_m: float = WINDOW_CELL_M
     widths: tuple[int, ...] = (16, 32, 48, 64)   # FP-LGN conv stages
@@ -100,7 +102,7 @@ class FPNBackbone(nn.Module):
 
 
 class ResNetBackbone(nn.Module):
-    """torchvision resnet34 (randomly initialised, conv1 over 4 channels), last stage only:
+    """torchvision resnet34 (randomly initialised, conv1 over the input channels), last stage only:
     [B, 4, S, S] -> {"c5": [B, 512, S/32, S/32]}."""
 
     def __init__(self, in_ch=4):

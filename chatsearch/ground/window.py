@@ -7,7 +7,7 @@ import numpy as np
 import shapely
 
 from chatsearch.ground.lgn import LGNConfig
-from chatsearch.world.raster import distance_channels, rasterize
+from chatsearch.world.raster import distance_channels, rasterize, reference_channels
 from chatsearch.world.types import Grid, Map
 
 
@@ -20,12 +20,18 @@ def landmark_window(m: Map, landmark: str, cfg: LGNConfig) -> Grid:
 
 def lgn_input(m: Map, landmark: str, cfg: LGNConfig, grid: Grid | None = None) -> np.ndarray:
     """The network input on the landmark's window: float32 [in_channels, S, S] = the four
-    ``rasterize`` channels, then (with 8 channels) the four ``distance_channels``."""
+    ``rasterize`` channels, then (with 8 or 10 channels) the four ``distance_channels``, then
+    (with 10) the two ``reference_channels`` (its own entrances, its front road)."""
+    if cfg.in_channels not in (4, 8, 10):
+        raise ValueError(f"in_channels must be 4, 8 or 10, not {cfg.in_channels}")
     grid = grid or landmark_window(m, landmark, cfg)
     binary = rasterize(m, landmark, grid)
     if cfg.in_channels == 4:
         return binary
-    return np.concatenate([binary, distance_channels(m, landmark, grid, binary)])
+    parts = [binary, distance_channels(m, landmark, grid, binary)]
+    if cfg.in_channels == 10:
+        parts.append(reference_channels(m, landmark, grid))
+    return np.concatenate(parts)
 
 
 def to_window_px(grid: Grid, x, y) -> np.ndarray:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from chatsearch.world.types import Grid, Map
+from chatsearch.world.types import Grid, Map, Road
 
 CHANNELS = ("reference", "other_buildings", "entrances", "roads")
 ENTRANCE_RADIUS_M = 1.5
@@ -125,6 +125,40 @@ def distance_channels(m: Map, reference: str, grid: Grid, binary: np.ndarray | N
     for k, ch in enumerate(binary[1:4], start=1):
         out[k] = distance_transform_edt(ch == 0) * grid.cell if ch.any() else big
     np.clip(out / DISTANCE_SCALE_M, -DISTANCE_CLIP, DISTANCE_CLIP, out=out)
+    return out
+
+
+def front_road(m: Map, building) -> "Road | None":
+    """The road whose centre line comes nearest ``building``'s footprint (its street side), or
+    None on a map without roads."""
+    key = ("front_road", building.id)
+    if key not in m._cache:
+        if not m.roads:
+            m._cache[key] = None
+        else:
+            d = shapely.distance(np.asarray([r.centerline for r in m.roads], dtype=object), building.footprint)
+            m._cache[key] = m.roads[int(np.argmin(d))]
+    return m._cache[key]
+
+
+def reference_channels(m: Map, reference: str, grid: Grid) -> np.ndarray:
+    """float32 [2, H, W]: distances (metres / ``DISTANCE_SCALE_M``, clipped to ``DISTANCE_CLIP``)
+    from each cell centre to the nearest of the **reference's own** entrances and to the centre
+    line of its front road (``front_road``); ``DISTANCE_CLIP`` everywhere when it has none.
+
+    The map-wide channels cannot say which entrance or street belongs to the landmark; these two
+    can, which is what "in front of", "behind" and "across from" hinge on."""
+    ref = m.building(reference)
+    X, Y = grid.centers()
+    out = np.full((2,) + grid.shape, DISTANCE_CLIP * DISTANCE_SCALE_M, dtype=np.float32)
+    if ref.entrances:
+        E = np.asarray(ref.entrances, dtype=np.float64)
+        d2 = np.min((X[None] - E[:, 0, None, None]) ** 2 + (Y[None] - E[:, 1, None, None]) ** 2, axis=0)
+        out[0] = np.sqrt(d2)
+    road = front_road(m, ref)
+    if road is not None:
+        out[1] = shapely.distance(road.centerline, shapely.points(X.ravel(), Y.ravel())).reshape(grid.shape)
+    np.clip(out / DISTANCE_SCALE_M, 0.0, DISTANCE_CLIP, out=out)
     return out
 
 
