@@ -7,7 +7,9 @@ landmark-centred), rasterised into the four channels of ``chatsearch.world.raste
 (``distance_channels``: signed distance to the reference outline, distance to other buildings,
 entrances and roads), so that the pooled features carry metric geometry, and, by default, two
 reference channels (``reference_channels``: distance to the landmark's *own* entrances and to
-its front road), which say which entrances and which street belong to the landmark. A query location is
+its front road), which say which entrances and which street belong to the landmark, and four
+pose channels (``pose_channels``: each cell's coordinates along and across the landmark's
+entrance side and street side), which say which way it faces. A query location is
 given in window pixel coordinates ``(px, py)`` = ((x - x0) / cell, (y - y0) / cell), the
 window's south-west corner ``(x0, y0)`` being pixel (0, 0) (row index = py).
 
@@ -49,7 +51,7 @@ WINDOW_CELL_M = 2.0
 @dataclass(frozen=True)
 class LGNConfig:
     arch: str = "fplgn"               # "fplgn" or "clgn"
-    in_channels: int = 10             # 4 map + 4 distance + 2 reference channels (8: no reference, 4: map only)
+    in_channels: int = 14             # 4 map + 4 distance + 2 reference + 4 pose channels (10, 8, 4: fewer)
     window_px: int = WINDOW_PX
     cell_m: float = WINDOW_CELL_M
     widths: tuple[int, ...] = (16, 32, 48, 64)   # FP-LGN conv stages

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from chatsearch.ground.geometry import LandmarkFeatures, _unit
 from chatsearch.ground.lgn import LGNConfig
-from chatsearch.world.raster import distance_channels, rasterize, reference_channels
+from chatsearch.world.raster import DISTANCE_CLIP, DISTANCE_SCALE_M, distance_channels, rasterize, reference_channels
 from chatsearch.world.types import Grid, Map
 
 
@@ -18,19 +19,49 @@ def landmark_window(m: Map, landmark: str, cfg: LGNConfig) -> Grid:
     return Grid((c.x - half, c.y - half), cfg.cell_m, (cfg.window_px, cfg.window_px))
 
 
+def landmark_axes(m: Map, landmark: str) -> np.ndarray:
+    """float64 [2, 2]: the unit directions the landmark faces: its **entrance side** (the mean
+    outward wall normal at its own entrances; the street side where it has none) and its
+    **street side** (towards the nearest point of its front road; south on a map without
+    roads) — the two readings of "in front of" in ``chatsearch.ground.geometry``."""
+    b = m.building(landmark)
+    f = LandmarkFeatures(m, b, np.zeros(0), np.zeros(0))
+    return np.stack([_unit(f.front("entrance").normals.mean(axis=0)), _unit(f.front("street").normals[0])])
+
+
+def pose_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
+    """float32 [4, H, W]: each cell centre's coordinates in the landmark's two facing frames
+    (``landmark_axes``): along and across the entrance side, along and across the street side,
+    measured from the landmark's centroid (metres / ``DISTANCE_SCALE_M``, clipped to
+    +-``DISTANCE_CLIP``). With them, "in front of" and "behind" are a matter of sign near the
+    landmark instead of a direction the network must infer from the whole window."""
+    c = shapely.centroid(m.building(landmark).footprint)
+    X, Y = grid.centers()
+    dx, dy = X - c.x, Y - c.y
+    out = np.empty((4,) + grid.shape, dtype=np.float32)
+    for k, (nx, ny) in enumerate(landmark_axes(m, landmark)):
+        out[2 * k] = dx * nx + dy * ny
+        out[2 * k + 1] = -dx * ny + dy * nx
+    np.clip(out / DISTANCE_SCALE_M, -DISTANCE_CLIP, DISTANCE_CLIP, out=out)
+    return out
+
+
 def lgn_input(m: Map, landmark: str, cfg: LGNConfig, grid: Grid | None = None) -> np.ndarray:
     """The network input on the landmark's window: float32 [in_channels, S, S] = the four
-    ``rasterize`` channels, then (with 8 or 10 channels) the four ``distance_channels``, then
-    (with 10) the two ``reference_channels`` (its own entrances, its front road)."""
-    if cfg.in_channels not in (4, 8, 10):
-        raise ValueError(f"in_channels must be 4, 8 or 10, not {cfg.in_channels}")
+    ``rasterize`` channels, then (with 8 or more channels) the four ``distance_channels``, then
+    (with 10 or 14) the two ``reference_channels`` (its own entrances, its front road), then
+    (with 14) the four ``pose_channels``."""
+    if cfg.in_channels not in (4, 8, 10, 14):
+        raise ValueError(f"in_channels must be 4, 8, 10 or 14, not {cfg.in_channels}")
     grid = grid or landmark_window(m, landmark, cfg)
     binary = rasterize(m, landmark, grid)
     if cfg.in_channels == 4:
         return binary
     parts = [binary, distance_channels(m, landmark, grid, binary)]
-    if cfg.in_channels == 10:
+    if cfg.in_channels >= 10:
         parts.append(reference_channels(m, landmark, grid))
+    if cfg.in_channels == 14:
+        parts.append(pose_channels(m, landmark, grid))
     return np.concatenate(parts)
 
 
