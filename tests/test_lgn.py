@@ -170,3 +170,31 @@ def test_shipped_fplgn_weights_ground_a_real_map():
     c = m.building("building 3").footprint.centroid
     r, col = grid.world_to_cell(c.x + 15, c.y)
     assert near[r, col] > far[r, col]  # 15 m from the building: near, not far
+
+
+def test_pose_channels_follow_the_landmark_axes():
+    from chatsearch.ground.window import landmark_axes, lgn_input, pose_channels
+    from chatsearch.world.raster import DISTANCE_SCALE_M
+
+    m = load_map()
+    with_ent = next(b for b in m.buildings if len(b.entrances) == 1)
+    bare = next(b for b in m.buildings if not b.entrances)
+    ax = landmark_axes(m, with_ent.id)
+    np.testing.assert_allclose(np.hypot(*ax.T), 1.0)
+    np.testing.assert_allclose(landmark_axes(m, bare.id)[0], landmark_axes(m, bare.id)[1])  # no entrance: street side
+    grid = landmark_window(m, with_ent.id, LGNConfig())
+    pose = pose_channels(m, with_ent.id, grid) * DISTANCE_SCALE_M
+    c = np.array(with_ent.footprint.centroid.coords[0])
+    e = np.array(with_ent.entrances[0])
+    for p in (c + 20 * ax[0], c - 20 * ax[0], c + 15 * np.array([-ax[0][1], ax[0][0]])):
+        r, col = grid.world_to_cell(*p)
+        cell = np.array(grid.cell_to_world(r, col))
+        want = [(cell - c) @ ax[0], (cell - c) @ [-ax[0][1], ax[0][0]], (cell - c) @ ax[1], (cell - c) @ [-ax[1][1], ax[1][0]]]
+        np.testing.assert_allclose(pose[:, r, col], want, atol=1e-3)
+    # the entrance side faces out of the wall the entrance is on: out there it is positive
+    r, col = grid.world_to_cell(*(e + 8 * ax[0]))
+    assert pose[0, r, col] > 0
+    x = lgn_input(m, with_ent.id, LGNConfig())
+    assert x.shape == (14, 96, 96) and np.isfinite(x).all()
+    with pytest.raises(ValueError, match="in_channels"):
+        lgn_input(m, with_ent.id, LGNConfig(in_channels=6))
