@@ -63,6 +63,7 @@ class LGNConfig:
     rel_embed: int = 32
     head_hidden: int = 128
     sampling_ratio: int = 1
+    query_sample: bool = True         # the input channels sampled at the query go to the map encoder too
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -70,6 +71,7 @@ class LGNConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "LGNConfig":
         d = dict(d)
+        d.setdefault("query_sample", False)  # files written before the option existed
         for k in ("widths", "roi_boxes_m"):
             if k in d:
                 d[k] = tuple(d[k])
@@ -138,7 +140,7 @@ class RoIPooler(nn.Module):
 
     def forward(self, feats: "OrderedDict[str, torch.Tensor]", batch_idx: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
         """batch_idx [N] (which image), q [N, 2] query (px, py) in window pixels -> [N, F]."""
-        levels = list(feats.values())
+        levels = [v for k, v in feats.items() if k != "input"]
         out = []
         b = batch_idx.to(q.dtype)[:, None]
         for k, side in self.pairs():
@@ -162,8 +164,19 @@ class LGN(nn.Module):
         self.head_map, self.head_rel, self.head_rest = head_map, head_rel, head_rest
 
     def features(self, maps: torch.Tensor):
-        """[B, 4, S, S] -> pyramid (cacheable per map and landmark)."""
-        return self.backbone(maps)
+        """[B, C, S, S] -> pyramid (cacheable per map and landmark); with ``query_sample`` the
+        input itself rides along under the key "input"."""
+        feats = self.backbone(maps)
+        if self.cfg.query_sample:
+            feats["input"] = maps
+        return feats
+
+    def query_sample(self, feats, batch_idx: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+        """The input channels at each query: the mean over a one-cell box, [N, C]."""
+        b = batch_idx.to(q.dtype)[:, None]
+        boxes = torch.cat([b, q - 0.5, q + 0.5], dim=1)
+        return roi_align(feats["input"], boxes, output_size=1, spatial_scale=1.0, sampling_ratio=2,
+                         aligned=True).flatten(1)
 
     def context(self, feats) -> torch.Tensor | None:
         """Query-independent landmark context: ``context_bins`` x ``context_bins`` roi_align bins
@@ -171,7 +184,7 @@ class LGN(nn.Module):
         the head knows where the landmark's streets and entrances are. [B, C * bins^2]."""
         if not self.cfg.context_box_m:
             return None
-        level = list(feats.values())[-1]
+        level = [v for k, v in feats.items() if k != "input"][-1]
         B = level.shape[0]
         c, h = self.cfg.window_px / 2.0, self.cfg.context_box_m / self.cfg.cell_m / 2.0
         boxes = torch.tensor([[float(b), c - h, c - h, c + h, c + h] for b in range(B)], dtype=level.dtype)
@@ -187,6 +200,8 @@ class LGN(nn.Module):
         ctx = self.context(feats) if context is None else context
         if ctx is not None:
             parts.insert(1, ctx[batch_idx.long()])
+        if self.cfg.query_sample:
+            parts.append(self.query_sample(feats, batch_idx, q))
         return self.head_map(self.map_encoder(torch.cat(parts, dim=1)))
 
     def head(self, map_pre: torch.Tensor, relation: torch.Tensor) -> torch.Tensor:
@@ -212,6 +227,8 @@ def build_lgn(cfg: LGNConfig = LGNConfig()) -> LGN:
     n_in = len(pooler.pairs()) * backbone.channels * 4 + 2
     if cfg.context_box_m:
         n_in += backbone.channels * cfg.context_bins ** 2
+    if cfg.query_sample:
+        n_in += cfg.in_channels
     map_encoder = nn.Sequential(nn.Linear(n_in, 256), nn.ReLU(inplace=True), nn.Linear(256, cfg.map_embed),
                                 nn.ReLU(inplace=True))
     rel_encoder = nn.Sequential(nn.Linear(len(RELATIONS), cfg.rel_embed), nn.ReLU(inplace=True),

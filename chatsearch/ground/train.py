@@ -108,7 +108,8 @@ class StageConfig:
 class TrainConfig:
     arch: str = "fplgn"
     stages: tuple[int, ...] = (1, 2, 3)
-    stage: dict = field(default_factory=lambda: {1: StageConfig(16, 1e-3), 2: StageConfig(10, 1e-3),
+    stage: dict = field(default_factory=lambda: {1: StageConfig(16, 1e-3, batch_images=2),
+                                                  2: StageConfig(10, 1e-3, batch_images=2),
                                                   3: StageConfig(60, 5e-5, batch_images=2)})
     batch_images: int = 8
     seed: int = 0
