@@ -198,3 +198,35 @@ def test_pose_channels_follow_the_landmark_axes():
     assert x.shape == (14, 96, 96) and np.isfinite(x).all()
     with pytest.raises(ValueError, match="in_channels"):
         lgn_input(m, with_ent.id, LGNConfig(in_channels=6))
+
+
+def test_query_sample_reads_the_input_at_the_query():
+    net = build_lgn(TINY)
+    assert TINY.query_sample
+    maps = torch.zeros(2, TINY.in_channels, 96, 96)
+    maps[1, 2, 40:45, 60:65] = 3.0  # rows 40-44 (py), columns 60-64 (px)
+    feats = net.features(maps)
+    q = torch.tensor([[62.5, 42.5], [62.5, 42.5], [10.5, 10.5]])
+    s = net.query_sample(feats, torch.tensor([1, 0, 1]), q)
+    assert s.shape == (3, TINY.in_channels)
+    assert float(s[0, 2]) == pytest.approx(3.0) and float(s[0].sum()) == pytest.approx(3.0)
+    assert float(s[1].abs().sum()) == 0.0 and float(s[2].abs().sum()) == 0.0
+
+
+def test_files_without_query_sample_still_load(tmp_path):
+    """A weights file written before the option existed (its config has no query_sample) loads as such."""
+    old = LGNConfig(**{**TINY.to_dict(), "query_sample": False, "in_channels": 8})
+    net = build_lgn(old)
+    path = save_weights(net, tmp_path / "old.safetensors", {"arch": "fplgn"})
+    import json
+
+    from safetensors import safe_open
+    from safetensors.torch import save_file
+
+    with safe_open(str(path), framework="pt") as f:
+        meta = json.loads(f.metadata()["chatsearch"])
+        state = {k: f.get_tensor(k) for k in f.keys()}
+    del meta["config"]["query_sample"]
+    save_file(state, str(path), metadata={"chatsearch": json.dumps(meta)})
+    back, _ = load_weights(path, "fplgn")
+    assert back.cfg.query_sample is False and back.cfg.in_channels == 8
