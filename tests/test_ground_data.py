@@ -179,3 +179,34 @@ def test_crowd_oracle_is_the_floor():
     m = ev.summary()["models"]
     assert m["oracle"]["mean_nll"] < m["chance"]["mean_nll"]
     assert m["oracle"]["mean_nll"] < m["defaults"]["mean_nll"] + 0.05
+
+
+def test_dihedral_image_equals_rasterising_the_turned_map():
+    """The training augmentation flips/turns the rasterised window; that must be the window of
+    the mirrored/turned map (``dihedral_map``), with the same queries and relabelled compass."""
+    from chatsearch.ground.geometry import LandmarkFeatures
+    from chatsearch.ground.lgn import LGNConfig
+    from chatsearch.ground.train import dihedral_image, images_from
+
+    cfg = LGNConfig()
+    ps = synthetic_stage(1, [5, 7], 6, landmarks_per_map=2)
+    keys = np.unique(ps.map_idx.astype(np.int64) * 100_000 + ps.landmark)
+    # where a landmark's entrance normals cancel, its facing is a convention, not a direction
+    clear = []
+    for key in keys:
+        m = resolve_map(ps.maps[int(key // 100_000)])
+        b = m.building(f"building {int(key % 100_000)}")
+        f = LandmarkFeatures(m, b, np.zeros(0), np.zeros(0))
+        clear.append(np.hypot(*f.front("entrance").normals.mean(axis=0)) > 0.3)
+    assert any(clear)
+    base = images_from(ps, cfg)
+    for k in range(4):
+        for mirror in (False, True):
+            slow = images_from(ps, cfg, dihedral=(k, mirror))
+            for ok, a, b in zip(clear, base, slow):
+                fast = dihedral_image(a, k, mirror)
+                np.testing.assert_allclose(fast.q, b.q, atol=1e-4)
+                assert (fast.rel == b.rel).all()
+                chans = slice(None) if ok else [c for c in range(cfg.in_channels) if c not in (10, 11)]
+                np.testing.assert_allclose(fast.raster[chans].astype(np.float32), b.raster[chans].astype(np.float32),
+                                           atol=2e-3)

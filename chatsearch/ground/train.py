@@ -3,9 +3,10 @@
 Loss: the NLL of the yes/no labels, i.e. binary cross-entropy of the predicted probability,
 weighted by the number of judgements behind each point (soft targets ``pos / n``). Adam,
 StepLR (step 10, factor 0.6), early stopping on the validation NLL (patience 20); each stage
-starts from the previous one's best weights. Validation: the last 10 % of procedural maps
-(stages 1-2); three of the 21 training regions (stage 3). Stage-3 training images get a random
-dihedral augmentation (flip + quarter turns, compass relations relabelled) each epoch.
+starts from the previous one's best weights; stages 1-3 step every 2 images. Validation: the
+last 10 % of procedural maps (stages 1-2); three of the 21 training regions (stage 3). Every
+stage's training images get a random dihedral augmentation (flip + quarter turns, compass
+relations relabelled), drawn per image and epoch (``dihedral_image``); validation images never.
 """
 
 from __future__ import annotations
@@ -63,6 +64,34 @@ def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = N
     return out
 
 
+#: the relation index each relation index becomes under (quarter turns k, mirror)
+_REL_MAP = {(k, mi): np.array([REL_INDEX[dihedral_relation(r, k, mi)] for r in RELATIONS], np.int64)
+            for k in range(4) for mi in (False, True)}
+#: pose channels that change sign under a mirror (the two "across" coordinates, see window.py)
+_MIRROR_NEGATES = {14: (11, 13)}
+
+
+def dihedral_image(img: Image, k: int, mirror: bool) -> Image:
+    """``img`` as it would be rasterised from the map mirrored (x -> -x, first) and turned ``k``
+    quarter turns counter-clockwise (``data.dihedral_map``), without rasterising again: the
+    window is centred on the landmark and its cell centres are symmetric about that centre, so
+    flipping / rotating the array is the same picture. Compass labels are relabelled and the
+    mirror flips the sign of the pose channels' "across" coordinates."""
+    r, q = img.raster, img.q.copy()
+    size = r.shape[-1]
+    if mirror:
+        r = r[:, :, ::-1]
+        q[:, 0] = size - q[:, 0]
+        neg = _MIRROR_NEGATES.get(r.shape[0], ())
+        if neg:
+            r = r.copy()
+            r[list(neg)] *= -1
+    for _ in range(k % 4):
+        r = np.rot90(r, k=-1, axes=(1, 2))  # row 0 is south: this is counter-clockwise on the map
+        q = np.stack([size - q[:, 1], q[:, 0]], 1)
+    return Image(np.ascontiguousarray(r), q.astype(np.float32), _REL_MAP[(k % 4, bool(mirror))][img.rel], img.pos, img.n)
+
+
 def collate(batch: list[Image], device) -> tuple:
     maps = torch.from_numpy(np.stack([b.raster for b in batch])).float()
     bi = torch.from_numpy(np.concatenate([np.full(len(b.q), k) for k, b in enumerate(batch)]))
@@ -115,6 +144,7 @@ class TrainConfig:
     seed: int = 0
     device: str = "cpu"
     val_regions: int = 3
+    augment: tuple[int, ...] = (1, 2, 3)  # stages whose training images get a random dihedral turn
     max_images: int | None = None   # cap per stage (tests)
     threads: int | None = None
 
@@ -142,20 +172,10 @@ def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig)
     val_idx = set(rng.choice(len(regions), size=min(tcfg.val_regions, len(regions) - 1), replace=False).tolist())
     tr_idx = set(range(len(regions))) - val_idx
     val = images_from(ps, lcfg, val_idx)
-    variants: dict[tuple, list[Image]] = {}
-
-    def epoch_images(epoch: int) -> list[Image]:
-        """Each epoch, every training image in one random dihedral variant (cached)."""
-        r = np.random.default_rng([tcfg.seed, 3, epoch])
-        k, mirror = int(r.integers(4)), bool(r.integers(2))
-        if (k, mirror) not in variants:
-            imgs = images_from(ps, lcfg, tr_idx, dihedral=(k, mirror))
-            variants[(k, mirror)] = imgs[:tcfg.max_images] if tcfg.max_images else imgs
-        return variants[(k, mirror)]
-
+    train = images_from(ps, lcfg, tr_idx)
     if tcfg.max_images:
-        val = val[:max(2, tcfg.max_images // 4)]
-    return epoch_images, val
+        train, val = train[:tcfg.max_images], val[:max(2, tcfg.max_images // 4)]
+    return (lambda epoch: train), val
 
 
 def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
@@ -189,6 +209,9 @@ def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
         rng = np.random.default_rng([tcfg.seed, 10 + stage])
         for epoch in range(1, sc.epochs + 1):
             imgs = get_train(epoch)
+            if stage in tcfg.augment:  # each image in one of its 8 dihedral variants, drawn per epoch
+                turns = rng.integers(0, 8, size=len(imgs))
+                imgs = [dihedral_image(im, int(t) % 4, bool(t // 4)) for im, t in zip(imgs, turns)]
             order = rng.permutation(len(imgs))
             net.train()
             tot, cnt = 0.0, 0.0

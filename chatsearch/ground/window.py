@@ -26,7 +26,10 @@ def landmark_axes(m: Map, landmark: str) -> np.ndarray:
     roads) — the two readings of "in front of" in ``chatsearch.ground.geometry``."""
     b = m.building(landmark)
     f = LandmarkFeatures(m, b, np.zeros(0), np.zeros(0))
-    return np.stack([_unit(f.front("entrance").normals.mean(axis=0)), _unit(f.front("street").normals[0])])
+    # -unit(-mean) rather than unit(mean): the same direction, except that when the normals cancel
+    # (entrances on opposite walls) "behind" (the negative side) is the simulator's fallback face
+    entrance = -_unit(-f.front("entrance").normals.mean(axis=0))
+    return np.stack([entrance, _unit(f.front("street").normals[0])])
 
 
 def pose_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
