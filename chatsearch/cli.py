@@ -81,10 +81,11 @@ class _RichProgress:
 def _data_config(args):
     from chatsearch.ground.data import DataConfig
 
+    teacher = getattr(args, "stage2_teacher", "default")
     if getattr(args, "small", False):  # a quick, tiny configuration (tests, smoke runs)
         return DataConfig(stage1_maps=6, stage2_maps=6, points_per_relation=8, crowd_train_per_relation=105,
-                          crowd_test_per_relation=140)
-    return DataConfig()
+                          crowd_test_per_relation=140, stage2_teacher=teacher)
+    return DataConfig(stage2_teacher=teacher)
 
 
 def _build_data(args):
@@ -685,6 +686,9 @@ def build_parser() -> argparse.ArgumentParser:
     def data_args(sp):
         sp.add_argument("--data-dir", default=None, help="data directory (default: the cache, keyed by the config)")
         sp.add_argument("--small", action="store_true", help="a tiny configuration for smoke runs")
+        sp.add_argument("--stage2-teacher", choices=["default", "fitted"], default="default",
+                        help="stage 2's soft labels from the expert with literature-default parameters or with "
+                             "the parameters fitted on the training crowd")
 
     d = sub.add_parser("data", help="build the curriculum data and the simulated crowd study (cached)")
     data_args(d)

@@ -168,6 +168,25 @@ def test_build_data_small_and_cached(tmp_path):
     assert "simulated" in paths.meta.read_text()
 
 
+def test_stage2_teacher_fitted_on_the_training_crowd(tmp_path):
+    import json
+
+    small = dict(stage1_maps=2, stage2_maps=2, points_per_relation=4, crowd_train_per_relation=42,
+                 crowd_test_per_relation=14)
+    plain, fitted = DataConfig(**small), DataConfig(**small, stage2_teacher="fitted")
+    assert plain.digest() != fitted.digest()
+    a, b = build_data(plain, root=tmp_path / "a"), build_data(fitted, root=tmp_path / "b")
+    meta = json.loads(b.meta.read_text())
+    assert json.loads(a.meta.read_text())["stage2_teacher"] is None
+    assert set(meta["stage2_teacher"]) == set(RELATIONS)
+    s1a, s1b, s2a, s2b = (PointSet.load(p) for p in (a.stage1, b.stage1, a.stage2, b.stage2))
+    np.testing.assert_array_equal(s1a.pos, s1b.pos)  # stage 1 and the points are the same ...
+    np.testing.assert_array_equal(s2a.x, s2b.x)
+    assert (s2a.pos != s2b.pos).any()  # ... stage 2's labels come from another teacher
+    with pytest.raises(ValueError, match="stage2_teacher"):
+        build_data(DataConfig(**small, stage2_teacher="oracle"), root=tmp_path / "c")
+
+
 def test_crowd_oracle_is_the_floor():
     from chatsearch.ground.chance import ChanceGrounder
     from chatsearch.ground.crowd import CrowdOracle

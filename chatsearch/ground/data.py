@@ -282,12 +282,14 @@ def _jittered(params: dict, rng) -> dict:
 
 
 def synthetic_stage(stage: int, seeds: Iterable[int], points_per_relation: int, trials: int = 10,
-                    seed: int = 0, progress: Progress | None = None, landmarks_per_map: int = 4) -> PointSet:
+                    seed: int = 0, progress: Progress | None = None, landmarks_per_map: int = 4,
+                    base_params: dict | None = None) -> PointSet:
     """Stage 1 (hard expert labels) or stage 2 (``trials`` Bernoulli draws from a noisy
     semantics) on the procedural maps ``seeds``: per map, ``landmarks_per_map`` landmarks and,
-    for each relation, ``points_per_relation`` points spread over them."""
+    for each relation, ``points_per_relation`` points spread over them. The semantics are the
+    expert fields with ``base_params`` (default: the literature defaults)."""
     rng = np.random.default_rng([seed, stage])
-    base = default_params()
+    base = base_params or default_params()
     seeds = list(seeds)
     cols: dict[str, list] = {k: [] for k in ("map_idx", "landmark", "relation", "x", "y", "pos", "n")}
     for k, s in enumerate(seeds):
@@ -381,9 +383,15 @@ class DataConfig:
     crowd_test_per_relation: int = 2800
     workers_per_location: int = 3
     annotators: int = 56
+    #: stage 2's teacher: the expert fields with the literature defaults ("default") or with the
+    #: parameters fitted by maximum likelihood on the training crowd ("fitted"; never the test crowd)
+    stage2_teacher: str = "default"
 
     def digest(self) -> str:
-        blob = json.dumps({**self.__dict__, "version": DATA_VERSION}, sort_keys=True)
+        d = dict(self.__dict__)
+        if d["stage2_teacher"] == "default":  # the digest of data built before the option existed
+            del d["stage2_teacher"]
+        blob = json.dumps({**d, "version": DATA_VERSION}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
@@ -406,6 +414,8 @@ class DataPaths:
 def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: bool = False,
                progress: Progress | None = None) -> DataPaths:
     """Build (or reuse from the cache) every stage's data; returns where it lies."""
+    if cfg.stage2_teacher not in ("default", "fitted"):
+        raise ValueError(f"stage2_teacher must be 'default' or 'fitted', not {cfg.stage2_teacher!r}")
     out = DataPaths(Path(root) if root else cache_dir() / f"data-{cfg.digest()}")
     if out.meta.exists() and not force:
         return out
@@ -415,15 +425,23 @@ def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: 
     s1 = synthetic_stage(1, range(0, cfg.stage1_maps), cfg.points_per_relation, seed=cfg.seed, progress=progress,
                          landmarks_per_map=cfg.landmarks_per_map)
     s1.save(out.stage1)
-    s2 = synthetic_stage(2, range(100_000, 100_000 + cfg.stage2_maps), cfg.points_per_relation,
-                         trials=cfg.stage2_trials, seed=cfg.seed, progress=progress,
-                         landmarks_per_map=cfg.landmarks_per_map)
-    s2.save(out.stage2)
-    simulate_crowd(train, cfg.crowd_train_per_relation, cfg.workers_per_location, pool, seed=cfg.seed + 1,
-                   progress=progress, stage="crowd train").write_csv(out.crowd_train)
+    crowd_train = simulate_crowd(train, cfg.crowd_train_per_relation, cfg.workers_per_location, pool,
+                                 seed=cfg.seed + 1, progress=progress, stage="crowd train")
+    crowd_train.write_csv(out.crowd_train)
     simulate_crowd(test, cfg.crowd_test_per_relation, cfg.workers_per_location, pool, seed=cfg.seed + 2,
                    progress=progress, stage="crowd test").write_csv(out.crowd_test)
+    teacher = None
+    if cfg.stage2_teacher == "fitted":
+        from chatsearch.ground.evaluate import fit_expert
+
+        teacher = fit_expert(crowd_train, restarts=2, seed=cfg.seed, progress=progress)[0].params
+    s2 = synthetic_stage(2, range(100_000, 100_000 + cfg.stage2_maps), cfg.points_per_relation,
+                         trials=cfg.stage2_trials, seed=cfg.seed, progress=progress,
+                         landmarks_per_map=cfg.landmarks_per_map, base_params=teacher)
+    s2.save(out.stage2)
     out.meta.write_text(json.dumps({"config": cfg.__dict__, "digest": cfg.digest(), "version": DATA_VERSION,
                                     "train_regions": train, "test_regions": test,
+                                    "stage2_teacher": None if teacher is None else
+                                    {r: [round(float(v), 6) for v in p] for r, p in teacher.items()},
                                     "note": "simulated crowd: not human data"}, indent=1) + "\n")
     return out
