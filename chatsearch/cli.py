@@ -81,7 +81,7 @@ class _RichProgress:
 def _data_config(args):
     from chatsearch.ground.data import DataConfig
 
-    teacher = getattr(args, "stage2_teacher", "default")
+    teacher = getattr(args, "stage2_teacher", "fitted")
     if getattr(args, "small", False):  # a quick, tiny configuration (tests, smoke runs)
         return DataConfig(stage1_maps=6, stage2_maps=6, points_per_relation=8, crowd_train_per_relation=105,
                           crowd_test_per_relation=140, stage2_teacher=teacher)
@@ -107,7 +107,9 @@ def _data(args) -> int:
     tr, te = load_crowd_csv(paths.crowd_train), load_crowd_csv(paths.crowd_test)
     print(f"data {meta['digest']} in {paths.root}")
     print(f"  stage 1 (hard expert labels, procedural maps): {len(s1)} points on {len(s1.maps)} maps")
-    print(f"  stage 2 (soft labels, {int(s2.n.max())} draws each, procedural maps): {len(s2)} points on {len(s2.maps)} maps")
+    teacher = "expert fitted on the training crowd" if meta.get("stage2_teacher") else "literature-default expert"
+    print(f"  stage 2 (soft labels, {int(s2.n.max())} draws each from the {teacher}, procedural maps): "
+          f"{len(s2)} points on {len(s2.maps)} maps")
     print(f"  stage 3 (SIMULATED crowd, {len(meta['train_regions'])} regions): {len(tr)} judgements")
     print(f"  test    (SIMULATED crowd, {len(meta['test_regions'])} held-out regions): {len(te)} judgements")
     return 0
@@ -686,9 +688,9 @@ def build_parser() -> argparse.ArgumentParser:
     def data_args(sp):
         sp.add_argument("--data-dir", default=None, help="data directory (default: the cache, keyed by the config)")
         sp.add_argument("--small", action="store_true", help="a tiny configuration for smoke runs")
-        sp.add_argument("--stage2-teacher", choices=["default", "fitted"], default="default",
-                        help="stage 2's soft labels from the expert with literature-default parameters or with "
-                             "the parameters fitted on the training crowd")
+        sp.add_argument("--stage2-teacher", choices=["fitted", "default"], default="fitted",
+                        help="stage 2's soft labels from the expert fitted on the training crowd (default) or "
+                             "with the literature-default parameters")
 
     d = sub.add_parser("data", help="build the curriculum data and the simulated crowd study (cached)")
     data_args(d)

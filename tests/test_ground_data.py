@@ -173,7 +173,8 @@ def test_stage2_teacher_fitted_on_the_training_crowd(tmp_path):
 
     small = dict(stage1_maps=2, stage2_maps=2, points_per_relation=4, crowd_train_per_relation=42,
                  crowd_test_per_relation=14)
-    plain, fitted = DataConfig(**small), DataConfig(**small, stage2_teacher="fitted")
+    plain, fitted = DataConfig(**small, stage2_teacher="default"), DataConfig(**small)
+    assert fitted.stage2_teacher == "fitted"
     assert plain.digest() != fitted.digest()
     a, b = build_data(plain, root=tmp_path / "a"), build_data(fitted, root=tmp_path / "b")
     meta = json.loads(b.meta.read_text())

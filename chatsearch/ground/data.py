@@ -6,7 +6,10 @@ dihedral augmentation, and the on-disk cache. Everything is seeded.
   literature-default expert parameters, *not* fitted to the crowd) on procedural maps.
 - **Stage 2**: soft labels: at each point, ``n`` repeated Bernoulli draws from a noisy semantics
   (the expert fields with per-map jittered lengths and sharpness, a per-map front convention and
-  hull use) on other procedural maps; stored as (positives, trials).
+  hull use) on other procedural maps; stored as (positives, trials). The fields' parameters are
+  by default the expert's as fitted on the *training* crowd (``stage2_teacher="fitted"``), so
+  stage 2 carries what the crowd's 21 training regions say onto 240 more towns; the literature
+  defaults with ``"default"``.
 - **Stage 3**: simulated crowd judgements on the real regions, split by region (21 train,
   14 test), in the crowd CSV format of DESIGN.md.
 """
@@ -383,9 +386,9 @@ class DataConfig:
     crowd_test_per_relation: int = 2800
     workers_per_location: int = 3
     annotators: int = 56
-    #: stage 2's teacher: the expert fields with the literature defaults ("default") or with the
-    #: parameters fitted by maximum likelihood on the training crowd ("fitted"; never the test crowd)
-    stage2_teacher: str = "default"
+    #: stage 2's teacher: the expert fields with the parameters fitted by maximum likelihood on the
+    #: training crowd ("fitted"; never the test crowd) or with the literature defaults ("default")
+    stage2_teacher: str = "fitted"
 
     def digest(self) -> str:
         d = dict(self.__dict__)
