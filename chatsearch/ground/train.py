@@ -21,7 +21,7 @@ import torch
 from chatsearch.ground.data import (DataPaths, PointSet, dihedral_map, dihedral_relation, load_crowd_csv,
                                     resolve_map)
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
-from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
+from chatsearch.ground.window import MIRROR_NEGATED, landmark_window, lgn_input, to_window_px
 from chatsearch.vocab import RELATIONS
 
 REL_INDEX = {r: i for i, r in enumerate(RELATIONS)}
@@ -67,8 +67,6 @@ def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = N
 #: the relation index each relation index becomes under (quarter turns k, mirror)
 _REL_MAP = {(k, mi): np.array([REL_INDEX[dihedral_relation(r, k, mi)] for r in RELATIONS], np.int64)
             for k in range(4) for mi in (False, True)}
-#: pose channels that change sign under a mirror (the two "across" coordinates, see window.py)
-_MIRROR_NEGATES = {14: (11, 13)}
 
 
 def dihedral_image(img: Image, k: int, mirror: bool) -> Image:
@@ -82,7 +80,7 @@ def dihedral_image(img: Image, k: int, mirror: bool) -> Image:
     if mirror:
         r = r[:, :, ::-1]
         q[:, 0] = size - q[:, 0]
-        neg = _MIRROR_NEGATES.get(r.shape[0], ())
+        neg = MIRROR_NEGATED.get(r.shape[0], ())
         if neg:
             r = r.copy()
             r[list(neg)] *= -1

@@ -32,6 +32,11 @@ def landmark_axes(m: Map, landmark: str) -> np.ndarray:
     return np.stack([entrance, _unit(f.front("street").normals[0])])
 
 
+#: per input width, the channels that change sign when the map is mirrored: the pose channels'
+#: two "across" coordinates (a mirror reverses which side is left)
+MIRROR_NEGATED = {14: (11, 13)}
+
+
 def pose_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
     """float32 [4, H, W]: each cell centre's coordinates in the landmark's two facing frames
     (``landmark_axes``): along and across the entrance side, along and across the street side,
