@@ -40,7 +40,9 @@ class Image:
 
 def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = None,
                 dihedral: tuple[int, bool] = (0, False)) -> list[Image]:
-    """Group a ``PointSet`` by (map, landmark) into rasterised images (optionally transformed)."""
+    """Group a ``PointSet`` by (map, landmark) into rasterised images. ``dihedral`` rasterises
+    the turned map itself: training turns images with the cheaper ``dihedral_image``, and this
+    slow path is the reference the tests hold it to."""
     out = []
     key = points.map_idx.astype(np.int64) * 100_000 + points.landmark
     for k in np.unique(key):
