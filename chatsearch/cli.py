@@ -209,8 +209,9 @@ def _train_lgn(args, paths, out, init) -> int:
     return 0
 
 
-def _available_grounders():
-    """name -> grounder, and name -> why it is missing, for the evaluation."""
+def _available_grounders(views: int | None = None):
+    """name -> grounder, and name -> why it is missing, for the evaluation (the learned ones
+    averaging ``views`` dihedral views; default: the grounder's)."""
     from chatsearch.ground.base import get_grounder, grounder_names
     from chatsearch.ground.chance import ChanceGrounder
 
@@ -220,7 +221,7 @@ def _available_grounders():
             missing[name] = "not implemented yet"
             continue
         try:
-            g = get_grounder(name)
+            g = get_grounder(name, **({"views": views} if views and name != "expert" else {}))
         except ChatsearchError as e:
             missing[name] = str(e)
             continue
@@ -241,7 +242,7 @@ def _evaluate(args) -> int:
 
     crowd_file = args.crowd or _build_data(args).crowd_test
     crowd = load_crowd_csv(crowd_file)
-    models, missing = _available_grounders()
+    models, missing = _available_grounders(args.views)
     with _RichProgress() as prog:
         ev = evaluate(models, crowd, missing, progress=prog)
         ref = None
@@ -251,6 +252,7 @@ def _evaluate(args) -> int:
             ref = evaluate({"crowd-oracle": CrowdOracle(population(cfg.annotators, seed=cfg.seed))}, crowd)
     summary = ev.summary()
     summary["crowd"] = str(crowd_file) if args.crowd else "simulated crowd, 14 held-out regions"
+    summary["views"] = {k: len(g.views) for k, g in models.items() if hasattr(g, "views")}
     if ref is not None:
         summary["reference"] = ref.summary()["models"]
     if args.png:
@@ -732,6 +734,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--crowd", default=None, help="evaluate on this crowd CSV (e.g. a real study)")
     e.add_argument("--reference", action="store_true",
                    help="also score the simulator's own mean semantics (the floor on simulated data)")
+    e.add_argument("--views", type=int, choices=[1, 2, 4, 8], default=None,
+                   help="dihedral views the learned grounders average (default: %d)" % 4)
     data_args(e)
     e.set_defaults(func=_evaluate)
     return p

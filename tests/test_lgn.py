@@ -230,3 +230,29 @@ def test_files_without_query_sample_still_load(tmp_path):
     save_file(state, str(path), metadata={"chatsearch": json.dumps(meta)})
     back, _ = load_weights(path, "fplgn")
     assert back.cfg.query_sample is False and back.cfg.in_channels == 8
+
+
+@pytest.mark.parametrize("views", [2, 8])
+def test_dihedral_views_average_the_turned_maps(views):
+    """With views, the grounder's logit is the mean of the plain grounder's logits on the map
+    and on the map turned / mirrored (``dihedral_map``, rasterised again), relation relabelled."""
+    from scipy.special import logit
+
+    from chatsearch.ground.data import dihedral_map, dihedral_relation
+    from chatsearch.ground.fplgn import DIHEDRAL_VIEWS
+
+    torch.manual_seed(0)
+    net = build_lgn(LGNConfig(widths=(4, 8, 8, 8), fpn_channels=4, map_embed=16, rel_embed=8, head_hidden=16)).eval()
+    m = load_map()
+    lm = next(b for b in m.buildings if len(b.entrances) == 1).id  # a landmark with a clear facing
+    c = m.building(lm).footprint.centroid
+    rng = np.random.default_rng(0)
+    x, y = c.x + rng.uniform(-60, 60, 50), c.y + rng.uniform(-60, 60, 50)
+    plain, avg = LGNGrounder(net, views=1), LGNGrounder(net, views=views)
+    for rel in ("north of", "in front of", "near"):
+        expect = [logit(plain.likelihood_at(rel, lm, m, x, y))]
+        for kk, mi in DIHEDRAL_VIEWS[1:views]:
+            turned, tf = dihedral_map(m, kk, mi)
+            expect.append(logit(plain.likelihood_at(dihedral_relation(rel, kk, mi), lm, turned, *tf(x, y))))
+        got = logit(avg.likelihood_at(rel, lm, m, x, y))
+        np.testing.assert_allclose(got, np.mean(expect, axis=0), atol=2e-3)

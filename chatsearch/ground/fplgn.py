@@ -3,6 +3,11 @@
 The backbone runs once per (map, landmark) and its pyramid is cached; for a grid, every cell
 is pooled in batches once per (map, landmark, grid) into the relation-independent half of the
 head's first layer, also cached; each relation then costs only the rest of the head.
+
+With ``views`` > 1 the grounder averages the network's logits over that many dihedral views of
+the window (``DIHEDRAL_VIEWS``: the map turned and mirrored about the landmark, the relation
+relabelled to match), the test-time counterpart of training's augmentation; each view has its
+own cached pyramid and grid embedding, so a relation costs ``views`` heads.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import torch
 from chatsearch.errors import ChatsearchError
 from chatsearch.ground.base import GrounderUnavailable, clip, register
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
-from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
+from chatsearch.ground.window import dihedral_points, dihedral_window, landmark_window, lgn_input, to_window_px
 from chatsearch.paths import models_dir
 from chatsearch.vocab import RELATIONS, Observation
 from chatsearch.world.types import Grid, Map
@@ -24,6 +29,17 @@ from chatsearch.world.types import Grid, Map
 WEIGHTS = {"fplgn": "fplgn.safetensors", "clgn": "clgn.safetensors"}
 MIN_MAP_M = 40.0
 BATCH = 8192
+#: (quarter turns, mirror) of the test-time views, in the order ``views`` takes them: 2 views
+#: are the half turn, 4 the half turn and the mirror (a group), 8 the whole dihedral group
+DIHEDRAL_VIEWS = ((0, False), (2, False), (0, True), (2, True), (1, False), (3, False), (1, True), (3, True))
+#: the grounder's default number of views (chosen on the stage-3 validation regions; model card)
+DEFAULT_VIEWS = 4
+
+
+def _relation_map(k: int, mirror: bool) -> np.ndarray:
+    from chatsearch.ground.data import dihedral_relation
+
+    return np.array([RELATIONS.index(dihedral_relation(r, k, mirror)) for r in RELATIONS])
 
 
 class MapTooSmall(ChatsearchError):
@@ -74,18 +90,23 @@ def load_weights(path: Path, arch: str | None = None) -> tuple[LGN, dict]:
 
 
 class LGNGrounder:
-    """A trained FP-LGN or C-LGN as a grounder (CPU, eval mode, no gradients)."""
+    """A trained FP-LGN or C-LGN as a grounder (CPU, eval mode, no gradients), averaging its
+    logits over ``views`` dihedral views (1: the map as it is)."""
 
-    def __init__(self, net: LGN, meta: dict | None = None, threads: int | None = None):
+    def __init__(self, net: LGN, meta: dict | None = None, threads: int | None = None, views: int = DEFAULT_VIEWS):
+        if views not in (1, 2, 4, 8):
+            raise ValueError(f"views must be 1, 2, 4 or 8, not {views}")
         self.net, self.meta = net, meta or {}
         self.name = net.cfg.arch
+        self.views = DIHEDRAL_VIEWS[:views]
+        self._rel = [_relation_map(k, mi) for k, mi in self.views]
         if threads:
             torch.set_num_threads(threads)
 
     @classmethod
-    def load(cls, arch: str = "fplgn", path: str | Path | None = None) -> "LGNGrounder":
+    def load(cls, arch: str = "fplgn", path: str | Path | None = None, views: int = DEFAULT_VIEWS) -> "LGNGrounder":
         net, meta = load_weights(Path(path) if path else models_dir() / WEIGHTS[arch], arch)
-        return cls(net, meta)
+        return cls(net, meta, views=views)
 
     def _check(self, m: Map) -> None:
         if min(m.width, m.height) < MIN_MAP_M:
@@ -94,35 +115,45 @@ class LGNGrounder:
                               "use --grounder expert")
 
     @torch.no_grad()
-    def _pyramid(self, m: Map, landmark: str):
+    def _pyramids(self, m: Map, landmark: str):
+        """(window, [pyramid per view]) of the landmark, cached on the map."""
         b = m.building(landmark)
-        key = ("lgn-pyramid", self.name, id(self.net), b.id)
+        key = ("lgn-pyramid", self.name, id(self.net), len(self.views), b.id)
         if key not in m._cache:
             self._check(m)
             grid = landmark_window(m, b.id, self.net.cfg)
-            x = torch.from_numpy(lgn_input(m, b.id, self.net.cfg, grid))[None]
-            m._cache[key] = (grid, self.net.features(x))
+            x = lgn_input(m, b.id, self.net.cfg, grid)
+            none = np.zeros((0, 2), np.float32)
+            m._cache[key] = (grid, [self.net.features(torch.from_numpy(dihedral_window(x, none, k, mi)[0])[None])
+                                    for k, mi in self.views])
         return m._cache[key]
 
     @torch.no_grad()
-    def _map_pre(self, m: Map, landmark: str, x: np.ndarray, y: np.ndarray) -> torch.Tensor:
-        window, feats = self._pyramid(m, landmark)
-        q = torch.from_numpy(to_window_px(window, x, y).astype(np.float32))
+    def _map_pre(self, m: Map, landmark: str, x: np.ndarray, y: np.ndarray) -> list[torch.Tensor]:
+        """Per view, the relation-independent head input of each point, [N, H]."""
+        window, feats = self._pyramids(m, landmark)
+        q0 = to_window_px(window, x, y).astype(np.float32)
         out = []
-        for k in range(0, len(q), BATCH):
-            qb = q[k:k + BATCH]
-            out.append(self.net.map_embedding(feats, torch.zeros(len(qb)), qb))
-        return torch.cat(out) if out else torch.zeros((0, self.net.cfg.head_hidden))
+        for (k, mi), f in zip(self.views, feats):
+            q = torch.from_numpy(dihedral_points(q0, k, mi, self.net.cfg.window_px))
+            parts = [self.net.map_embedding(f, torch.zeros(len(q[j:j + BATCH])), q[j:j + BATCH])
+                     for j in range(0, len(q), BATCH)]
+            out.append(torch.cat(parts) if parts else torch.zeros((0, self.net.cfg.head_hidden)))
+        return out
 
     @torch.no_grad()
-    def _head(self, pre: torch.Tensor, relation: str) -> np.ndarray:
-        rel = torch.full((len(pre),), RELATIONS.index(relation))
-        out = [torch.sigmoid(self.net.head(pre[k:k + BATCH], rel[k:k + BATCH])) for k in range(0, len(pre), BATCH)]
-        return clip(torch.cat(out).double().numpy())
+    def _head(self, pre: list[torch.Tensor], relation: str) -> np.ndarray:
+        r = RELATIONS.index(relation)
+        logits = 0.0
+        for p, rel_map in zip(pre, self._rel):
+            rel = torch.full((len(p),), int(rel_map[r]))
+            logits = logits + torch.cat([self.net.head(p[k:k + BATCH], rel[k:k + BATCH])
+                                         for k in range(0, len(p), BATCH)] or [torch.zeros(0)])
+        return clip(torch.sigmoid(logits / len(pre)).double().numpy())
 
     def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
         b = m.building(obs.landmark)
-        key = ("lgn-grid", self.name, id(self.net), b.id, grid)
+        key = ("lgn-grid", self.name, id(self.net), len(self.views), b.id, grid)
         if key not in m._cache:
             X, Y = grid.centers()
             m._cache[key] = self._map_pre(m, b.id, X.ravel(), Y.ravel())
@@ -133,15 +164,15 @@ class LGNGrounder:
 
 
 @register("fplgn")
-def _fplgn(path: str | None = None, **_):
-    return LGNGrounder.load("fplgn", path)
+def _fplgn(path: str | None = None, views: int = DEFAULT_VIEWS, **_):
+    return LGNGrounder.load("fplgn", path, views)
 
 
 @register("fplgn_stage3only")
-def _fplgn_s3(path: str | None = None, **_):
+def _fplgn_s3(path: str | None = None, views: int = DEFAULT_VIEWS, **_):
     """The ablation: FP-LGN trained on stage 3 alone (no curriculum)."""
     try:
-        g = LGNGrounder.load("fplgn", path or models_dir() / "fplgn_stage3only.safetensors")
+        g = LGNGrounder.load("fplgn", path or models_dir() / "fplgn_stage3only.safetensors", views)
     except GrounderUnavailable as e:
         raise GrounderUnavailable(str(e).replace("`chatsearch train --arch fplgn`", "`chatsearch train --arch fplgn "
                                                  "--stage 3 --name fplgn_stage3only`")) from None
@@ -150,5 +181,5 @@ def _fplgn_s3(path: str | None = None, **_):
 
 
 @register("clgn")
-def _clgn(path: str | None = None, **_):
-    return LGNGrounder.load("clgn", path)
+def _clgn(path: str | None = None, views: int = DEFAULT_VIEWS, **_):
+    return LGNGrounder.load("clgn", path, views)

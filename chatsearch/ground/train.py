@@ -21,7 +21,7 @@ import torch
 from chatsearch.ground.data import (DataPaths, PointSet, dihedral_map, dihedral_relation, load_crowd_csv,
                                     resolve_map)
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
-from chatsearch.ground.window import MIRROR_NEGATED, landmark_window, lgn_input, to_window_px
+from chatsearch.ground.window import dihedral_window, landmark_window, lgn_input, to_window_px
 from chatsearch.vocab import RELATIONS
 
 REL_INDEX = {r: i for i, r in enumerate(RELATIONS)}
@@ -73,23 +73,10 @@ _REL_MAP = {(k, mi): np.array([REL_INDEX[dihedral_relation(r, k, mi)] for r in R
 
 def dihedral_image(img: Image, k: int, mirror: bool) -> Image:
     """``img`` as it would be rasterised from the map mirrored (x -> -x, first) and turned ``k``
-    quarter turns counter-clockwise (``data.dihedral_map``), without rasterising again: the
-    window is centred on the landmark and its cell centres are symmetric about that centre, so
-    flipping / rotating the array is the same picture. Compass labels are relabelled and the
-    mirror flips the sign of the pose channels' "across" coordinates."""
-    r, q = img.raster, img.q.copy()
-    size = r.shape[-1]
-    if mirror:
-        r = r[:, :, ::-1]
-        q[:, 0] = size - q[:, 0]
-        neg = MIRROR_NEGATED.get(r.shape[0], ())
-        if neg:
-            r = r.copy()
-            r[list(neg)] *= -1
-    for _ in range(k % 4):
-        r = np.rot90(r, k=-1, axes=(1, 2))  # row 0 is south: this is counter-clockwise on the map
-        q = np.stack([size - q[:, 1], q[:, 0]], 1)
-    return Image(np.ascontiguousarray(r), q.astype(np.float32), _REL_MAP[(k % 4, bool(mirror))][img.rel], img.pos, img.n)
+    quarter turns counter-clockwise (``data.dihedral_map``), without rasterising again
+    (``window.dihedral_window``), with its compass labels relabelled."""
+    r, q = dihedral_window(img.raster, img.q, k, mirror)
+    return Image(r, q, _REL_MAP[(k % 4, bool(mirror))][img.rel], img.pos, img.n)
 
 
 def collate(batch: list[Image], device) -> tuple:

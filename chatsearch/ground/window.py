@@ -37,6 +37,34 @@ def landmark_axes(m: Map, landmark: str) -> np.ndarray:
 MIRROR_NEGATED = {14: (11, 13)}
 
 
+def dihedral_window(raster: np.ndarray, q: np.ndarray, k: int, mirror: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A landmark window and its query points (window px) as seen on the map mirrored (x -> -x,
+    first) and turned ``k`` quarter turns counter-clockwise: the window is centred on the
+    landmark and its cell centres are symmetric about that centre, so flipping / rotating the
+    array is the same picture (``MIRROR_NEGATED`` channels change sign under the mirror).
+    raster [C, S, S] (row 0 south), q [N, 2] -> the same shapes. Relations are relabelled by
+    the caller (``data.dihedral_relation``)."""
+    r = raster
+    if mirror:
+        r = r[:, :, ::-1]
+        neg = MIRROR_NEGATED.get(r.shape[0], ())
+        if neg:
+            r = r.copy()
+            r[list(neg)] *= -1
+    r = np.rot90(r, k=-(k % 4), axes=(1, 2))  # row 0 is south: this is counter-clockwise on the map
+    return np.ascontiguousarray(r), dihedral_points(q, k, mirror, raster.shape[-1])
+
+
+def dihedral_points(q: np.ndarray, k: int, mirror: bool, size: int) -> np.ndarray:
+    """Query points [N, 2] (px of a ``size`` x ``size`` window) under ``dihedral_window``'s turn."""
+    q = np.array(q, dtype=np.float32).reshape(-1, 2)
+    if mirror:
+        q[:, 0] = size - q[:, 0]
+    for _ in range(k % 4):
+        q = np.stack([size - q[:, 1], q[:, 0]], 1)
+    return q.astype(np.float32)
+
+
 def pose_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
     """float32 [4, H, W]: each cell centre's coordinates in the landmark's two facing frames
     (``landmark_axes``): along and across the entrance side, along and across the street side,
