@@ -1,8 +1,9 @@
 """Grounding speed on a full 200 x 200 grid (1 m cells) of the default region: the expert
 rules and the learned grounders, first call for a landmark (features / backbone) and cached
-calls (another relation on the same landmark). Prints figures; asserts nothing.
+calls (another relation on the same landmark); the learned grounders with each number of
+dihedral views given (``--views``; the default grounder averages 4). Prints figures; asserts nothing.
 
-    .venv/bin/python benchmarks/bench_ground.py [--repeat 5]
+    .venv/bin/python benchmarks/bench_ground.py [--repeat 5] [--views 1 4]
 """
 
 from __future__ import annotations
@@ -42,23 +43,27 @@ def measure(g, repeat: int) -> tuple[float, float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--views", type=int, nargs="+", default=[1, 4], choices=[1, 2, 4, 8])
     args = ap.parse_args()
     print(f"torch threads: {torch.get_num_threads()}; grid 200 x 200 cells of 1 m on {DEFAULT_MAP}")
     results = {}
-    for name in ("expert", "fplgn", "clgn"):
+    runs = [("expert", {})] + [(n, {"views": v}) for n in ("fplgn", "clgn") for v in args.views]
+    for name, kw in runs:
+        label = name + (f" ({kw['views']} view{'s' * (kw['views'] > 1)})" if kw else "")
         try:
-            g = get_grounder(name)
+            g = get_grounder(name, **kw)
         except ChatsearchError as e:
-            print(f"{name:7s} unavailable: {e}")
+            print(f"{label:18s} unavailable: {e}")
             continue
-        results[name] = measure(g, args.repeat)
-        f, c, p95 = results[name]
-        print(f"{name:7s} first call (new landmark) median {f:7.1f} ms; cached (new relation) median {c:6.1f} ms, p95 {p95:6.1f} ms")
+        results[label] = measure(g, args.repeat)
+        f, c, p95 = results[label]
+        print(f"{label:18s} first call (new landmark) median {f:7.1f} ms; cached (new relation) median {c:6.1f} ms, "
+              f"p95 {p95:6.1f} ms")
     if "expert" in results:
-        for name in ("fplgn", "clgn"):
-            if name in results:
-                print(f"{name}/expert ratio: first call {results[name][0] / results['expert'][0]:.1f}x, "
-                      f"cached {results[name][1] / results['expert'][1]:.1f}x")
+        for label, (f, c, _) in results.items():
+            if label != "expert":
+                print(f"{label}/expert ratio: first call {f / results['expert'][0]:.1f}x, "
+                      f"cached {c / results['expert'][1]:.1f}x")
 
 
 if __name__ == "__main__":
