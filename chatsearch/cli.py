@@ -82,10 +82,10 @@ def _data_config(args):
     from chatsearch.ground.data import DataConfig
 
     teacher = getattr(args, "stage2_teacher", "fitted")
-    if getattr(args, "small", False):  # a quick, tiny configuration (tests, smoke runs)
+    if getattr(args, "small", False):  # a quick, tiny configuration (tests, smoke runs): procedural maps only
         return DataConfig(stage1_maps=6, stage2_maps=6, points_per_relation=8, crowd_train_per_relation=105,
-                          crowd_test_per_relation=140, stage2_teacher=teacher)
-    return DataConfig(stage2_teacher=teacher)
+                          crowd_test_per_relation=140, stage2_teacher=teacher, train_regions_in_synthetic=False)
+    return DataConfig(stage2_teacher=teacher, train_regions_in_synthetic=not getattr(args, "procedural_only", False))
 
 
 def _build_data(args):
@@ -106,10 +106,13 @@ def _data(args) -> int:
     s1, s2 = PointSet.load(paths.stage1), PointSet.load(paths.stage2)
     tr, te = load_crowd_csv(paths.crowd_train), load_crowd_csv(paths.crowd_test)
     print(f"data {meta['digest']} in {paths.root}")
-    print(f"  stage 1 (hard expert labels, procedural maps): {len(s1)} points on {len(s1.maps)} maps")
+    def where(ps):
+        real = sum(not k.startswith("procedural:") for k in ps.maps)
+        return f"{len(ps.maps) - real} procedural maps" + (f" and {real} training regions" if real else "")
+
+    print(f"  stage 1 (hard expert labels): {len(s1)} points on {where(s1)}")
     teacher = "expert fitted on the training crowd" if meta.get("stage2_teacher") else "literature-default expert"
-    print(f"  stage 2 (soft labels, {int(s2.n.max())} draws each from the {teacher}, procedural maps): "
-          f"{len(s2)} points on {len(s2.maps)} maps")
+    print(f"  stage 2 (soft labels, {int(s2.n.max())} draws each from the {teacher}): {len(s2)} points on {where(s2)}")
     print(f"  stage 3 (SIMULATED crowd, {len(meta['train_regions'])} regions): {len(tr)} judgements")
     print(f"  test    (SIMULATED crowd, {len(meta['test_regions'])} held-out regions): {len(te)} judgements")
     return 0
@@ -693,6 +696,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--stage2-teacher", choices=["fitted", "default"], default="fitted",
                         help="stage 2's soft labels from the expert fitted on the training crowd (default) or "
                              "with the literature-default parameters")
+        sp.add_argument("--procedural-only", action="store_true",
+                        help="stages 1-2 on procedural towns only, not also on the crowd's training regions "
+                             "(the data before session 5)")
 
     d = sub.add_parser("data", help="build the curriculum data and the simulated crowd study (cached)")
     data_args(d)

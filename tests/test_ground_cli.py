@@ -18,6 +18,7 @@ def test_data_summary(small_data, capsys):
     assert main(["data", "--small", "--data-dir", str(small_data)]) == 0
     out = capsys.readouterr().out
     assert "SIMULATED crowd" in out and "stage 1" in out and "stage 2" in out
+    assert "on 6 procedural maps\n" in out  # the smoke configuration leaves the training regions out
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +58,20 @@ def test_evaluate_json_and_png(small_data, small_models, tmp_path, capsys, monke
     assert out["tests"]["expert_vs_chance"]["p"] < 0.05
     assert "fplgn" in out["models"] and "fplgn_vs_expert" in out["tests"]
     assert "clgn" in out["missing"] and "clgn" not in out["models"]  # missing, not faked
+    assert out["views"]["fplgn"] == 4
     assert (tmp_path / "nll_histograms.png").stat().st_size > 5000
+
+
+def test_evaluate_views(small_data, small_models, capsys, monkeypatch):
+    """--views 1 scores the plain network: a different figure from the default 4 views."""
+    monkeypatch.setenv("CHATSEARCH_MODELS", str(small_models))
+    runs = {}
+    for v in ("1", "4"):
+        assert main(["evaluate", "--json", "--small", "--data-dir", str(small_data), "--views", v]) == 0
+        runs[v] = json.loads(capsys.readouterr().out)
+    assert runs["1"]["views"]["fplgn"] == 1 and runs["4"]["views"]["fplgn"] == 4
+    assert runs["1"]["models"]["expert"] == runs["4"]["models"]["expert"]
+    assert runs["1"]["models"]["fplgn"]["mean_nll"] != runs["4"]["models"]["fplgn"]["mean_nll"]
 
 
 def test_evaluate_table(small_data, small_models, capsys, monkeypatch):

@@ -131,6 +131,21 @@ def test_stage2_soft_labels_have_repeated_draws(tmp_path):
     assert back.maps == s.maps and (back.pos == s.pos).all() and back.meta == {"stage": 2}
 
 
+def test_synthetic_stage_on_a_training_region_labels_every_building():
+    train, test = crowd_split()
+    s = synthetic_stage(1, [train[0], 3], points_per_relation=8, landmarks_per_map=4)
+    assert s.maps == [train[0], "procedural:3"]
+    region = load_region(train[0])
+    on_region = s.map_idx == 0
+    assert set(s.landmark[on_region]) == {b.number for b in region.buildings}
+    # the same density of points per landmark as on a procedural map (8 per relation over 4 landmarks)
+    assert on_region.sum() == len(RELATIONS) * round(8 * len(region.buildings) / 4)
+    ex = ExpertGrounder()
+    for i in np.flatnonzero(on_region)[::29]:
+        p = ex.likelihood_at(RELATIONS[s.relation[i]], f"building {s.landmark[i]}", region, s.x[i:i + 1], s.y[i:i + 1])
+        assert int(p[0] > 0.5) == s.pos[i]
+
+
 def test_pointset_from_crowd_pools_judgements():
     train, _ = crowd_split()
     c = simulate_crowd(train[:1], per_relation=10, workers_per_location=3, seed=2)
@@ -166,6 +181,14 @@ def test_build_data_small_and_cached(tmp_path):
     stamp = paths.stage1.stat().st_mtime_ns
     assert build_data(cfg, root=tmp_path / "d").stage1.stat().st_mtime_ns == stamp  # reused
     assert "simulated" in paths.meta.read_text()
+    # stages 1-2 also label the crowd's training regions, never a test region, and their
+    # validation maps (the last 10 %) stay procedural
+    train, test = crowd_split()
+    for stage in (paths.stage1, paths.stage2):
+        maps = PointSet.load(stage).maps
+        assert maps[:len(train)] == train and not set(maps) & set(test)
+        assert all(k.startswith("procedural:") for k in maps[len(maps) - len(maps) // 10:])
+    assert DataConfig(train_regions_in_synthetic=False).digest() == "30300aec58d2"  # data built before the option
 
 
 def test_stage2_teacher_fitted_on_the_training_crowd(tmp_path):

@@ -195,9 +195,39 @@ def test_pose_channels_follow_the_landmark_axes():
     r, col = grid.world_to_cell(*(e + 8 * ax[0]))
     assert pose[0, r, col] > 0
     x = lgn_input(m, with_ent.id, LGNConfig())
-    assert x.shape == (14, 96, 96) and np.isfinite(x).all()
+    assert x.shape == (25, 96, 96) and np.isfinite(x).all()
+    for c in (14, 19):
+        assert lgn_input(m, with_ent.id, LGNConfig(in_channels=c)).shape == (c, 96, 96)
     with pytest.raises(ValueError, match="in_channels"):
         lgn_input(m, with_ent.id, LGNConfig(in_channels=6))
+
+
+def test_facing_channels_are_the_semantics_coordinates():
+    """The facing channels hold the (u, v) the directional semantics use: the entrance cone of
+    "in front of" (entrance reading), the street face (street reading) and "across from"; the
+    compass channels those of the four compass relations."""
+    from chatsearch.ground.geometry import LandmarkFeatures
+    from chatsearch.ground.semantics import directional_uv
+    from chatsearch.ground.window import compass_channels, facing_channels
+    from chatsearch.world.raster import DISTANCE_CLIP, DISTANCE_SCALE_M
+
+    m = load_map()
+    for b in (next(b for b in m.buildings if len(b.entrances) == 1), next(b for b in m.buildings if not b.entrances)):
+        grid = landmark_window(m, b.id, LGNConfig())
+        got = facing_channels(m, b.id, grid).reshape(5, -1)
+        X, Y = grid.centers()
+        f = LandmarkFeatures(m, b, X, Y)
+        lim = DISTANCE_CLIP * DISTANCE_SCALE_M
+        for chans, rel, mode in (((0, 1), "in front of", "entrance"), ((2, 3), "in front of", "street"),
+                                 ((4, 3), "across from", "entrance")):
+            (u, v), = directional_uv(rel, f, mode)
+            for c, want in zip(chans, (u, v)):
+                np.testing.assert_allclose(got[c] * DISTANCE_SCALE_M, np.clip(want, -lim, lim), atol=1e-3)
+        compass = compass_channels(m, b.id, grid).reshape(6, -1) * DISTANCE_SCALE_M
+        for chans, rel in (((0, 4), "north of"), ((1, 5), "east of"), ((2, 4), "south of"), ((3, 5), "west of")):
+            (u, v), = directional_uv(rel, f, "entrance")
+            for c, want in zip(chans, (u, v)):
+                np.testing.assert_allclose(compass[c], np.clip(want, -lim, lim), atol=1e-3)
 
 
 def test_query_sample_reads_the_input_at_the_query():

@@ -10,6 +10,9 @@ dihedral augmentation, and the on-disk cache. Everything is seeded.
   by default the expert's as fitted on the *training* crowd (``stage2_teacher="fitted"``), so
   stage 2 carries what the crowd's 21 training regions say onto 240 more towns; the literature
   defaults with ``"default"``.
+- Stages 1 and 2 also label points around every building of the 21 crowd-*training* regions
+  (``train_regions_in_synthetic``, the default; never a test region), so the synthetic stages
+  already see the real maps that stage 3 fine-tunes on.
 - **Stage 3**: simulated crowd judgements on the real regions, split by region (21 train,
   14 test), in the crowd CSV format of DESIGN.md.
 """
@@ -284,28 +287,35 @@ def _jittered(params: dict, rng) -> dict:
     return out
 
 
-def synthetic_stage(stage: int, seeds: Iterable[int], points_per_relation: int, trials: int = 10,
+def synthetic_stage(stage: int, seeds: Iterable[int | str], points_per_relation: int, trials: int = 10,
                     seed: int = 0, progress: Progress | None = None, landmarks_per_map: int = 4,
                     base_params: dict | None = None) -> PointSet:
     """Stage 1 (hard expert labels) or stage 2 (``trials`` Bernoulli draws from a noisy
-    semantics) on the procedural maps ``seeds``: per map, ``landmarks_per_map`` landmarks and,
-    for each relation, ``points_per_relation`` points spread over them. The semantics are the
-    expert fields with ``base_params`` (default: the literature defaults)."""
+    semantics) on the maps ``seeds``: procedural maps (an int seed) or bundled regions (a name).
+    Per procedural map, ``landmarks_per_map`` landmarks and, for each relation,
+    ``points_per_relation`` points spread over them; on a region, every building is a landmark,
+    at the same density of points per landmark. The semantics are the expert fields with
+    ``base_params`` (default: the literature defaults)."""
     rng = np.random.default_rng([seed, stage])
     base = base_params or default_params()
     seeds = list(seeds)
     cols: dict[str, list] = {k: [] for k in ("map_idx", "landmark", "relation", "x", "y", "pos", "n")}
     for k, s in enumerate(seeds):
-        m = procedural_map(s)
+        m = procedural_map(s) if isinstance(s, (int, np.integer)) else load_region(s)
         if stage == 2:
             params = _jittered(base, rng)
             mode = "entrance" if rng.random() < 0.5 else "street"
             use_hull = rng.random() < 0.5
         else:
             params, mode, use_hull = base, "entrance", False
-        chosen = rng.choice(len(m.buildings), size=min(landmarks_per_map, len(m.buildings)), replace=False)
+        if isinstance(s, str):  # a region: every building, at the procedural maps' density
+            chosen = np.arange(len(m.buildings))
+            per_rel = max(1, round(points_per_relation * len(chosen) / landmarks_per_map))
+        else:
+            chosen = rng.choice(len(m.buildings), size=min(landmarks_per_map, len(m.buildings)), replace=False)
+            per_rel = points_per_relation
         for ri, rel in enumerate(RELATIONS):
-            lm_idx = chosen[rng.integers(len(chosen), size=points_per_relation)]
+            lm_idx = chosen[rng.integers(len(chosen), size=per_rel)]
             for li in np.unique(lm_idx):
                 b = m.buildings[li]
                 n = int((lm_idx == li).sum())
@@ -322,7 +332,7 @@ def synthetic_stage(stage: int, seeds: Iterable[int], points_per_relation: int, 
         if progress:
             progress(f"stage {stage}", k + 1, len(seeds))
     cat = {k: np.concatenate(v) for k, v in cols.items()}
-    return PointSet([f"procedural:{s}" for s in seeds], cat["map_idx"].astype(np.int32), cat["landmark"].astype(np.int32),
+    return PointSet([s if isinstance(s, str) else f"procedural:{s}" for s in seeds], cat["map_idx"].astype(np.int32), cat["landmark"].astype(np.int32),
                     cat["relation"].astype(np.int8), cat["x"].astype(np.float32), cat["y"].astype(np.float32),
                     cat["pos"], cat["n"], {"stage": stage})
 
@@ -389,10 +399,16 @@ class DataConfig:
     #: stage 2's teacher: the expert fields with the parameters fitted by maximum likelihood on the
     #: training crowd ("fitted"; never the test crowd) or with the literature defaults ("default")
     stage2_teacher: str = "fitted"
+    #: stages 1-2 also label points around every building of the 21 crowd *training* regions
+    #: (the real maps stage 3 fine-tunes on; never a test region), placed before the procedural
+    #: towns so that the last 10 % of maps, the stages' validation, stay procedural
+    train_regions_in_synthetic: bool = True
 
     def digest(self) -> str:
         d = dict(self.__dict__)
-        if d["stage2_teacher"] == "default":  # the digest of data built before the option existed
+        if not d["train_regions_in_synthetic"]:  # the digests of data built before the option existed
+            del d["train_regions_in_synthetic"]
+        if d["stage2_teacher"] == "default":
             del d["stage2_teacher"]
         blob = json.dumps({**d, "version": DATA_VERSION}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:12]
@@ -425,7 +441,8 @@ def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: 
     out.root.mkdir(parents=True, exist_ok=True)
     train, test = crowd_split(cfg.seed)
     pool = population(cfg.annotators, seed=cfg.seed)
-    s1 = synthetic_stage(1, range(0, cfg.stage1_maps), cfg.points_per_relation, seed=cfg.seed, progress=progress,
+    real = list(train) if cfg.train_regions_in_synthetic else []
+    s1 = synthetic_stage(1, real + list(range(0, cfg.stage1_maps)), cfg.points_per_relation, seed=cfg.seed, progress=progress,
                          landmarks_per_map=cfg.landmarks_per_map)
     s1.save(out.stage1)
     crowd_train = simulate_crowd(train, cfg.crowd_train_per_relation, cfg.workers_per_location, pool,
@@ -438,7 +455,7 @@ def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: 
         from chatsearch.ground.evaluate import fit_expert
 
         teacher = fit_expert(crowd_train, restarts=2, seed=cfg.seed, progress=progress)[0].params
-    s2 = synthetic_stage(2, range(100_000, 100_000 + cfg.stage2_maps), cfg.points_per_relation,
+    s2 = synthetic_stage(2, real + list(range(100_000, 100_000 + cfg.stage2_maps)), cfg.points_per_relation,
                          trials=cfg.stage2_trials, seed=cfg.seed, progress=progress,
                          landmarks_per_map=cfg.landmarks_per_map, base_params=teacher)
     s2.save(out.stage2)

@@ -30,8 +30,8 @@ WEIGHTS = {"fplgn": "fplgn.safetensors", "clgn": "clgn.safetensors"}
 MIN_MAP_M = 40.0
 BATCH = 8192
 #: (quarter turns, mirror) of the test-time views, in the order ``views`` takes them: 2 views
-#: are the half turn, 4 the half turn and the mirror (a group), 8 the whole dihedral group
-DIHEDRAL_VIEWS = ((0, False), (2, False), (0, True), (2, True), (1, False), (3, False), (1, True), (3, True))
+#: are the map and its half turn, 4 the four quarter turns, 8 the whole dihedral group
+DIHEDRAL_VIEWS = ((0, False), (2, False), (1, False), (3, False), (0, True), (2, True), (1, True), (3, True))
 #: the grounder's default number of views (chosen on the stage-3 validation regions; model card)
 DEFAULT_VIEWS = 4
 

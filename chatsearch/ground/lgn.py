@@ -51,7 +51,7 @@ WINDOW_CELL_M = 2.0
 @dataclass(frozen=True)
 class LGNConfig:
     arch: str = "fplgn"               # "fplgn" or "clgn"
-    in_channels: int = 14             # 4 map + 4 distance + 2 reference + 4 pose channels (10, 8, 4: fewer)
+    in_channels: int = 25             # 4 map + 4 distance + 2 reference + 4 pose + 5 facing + 6 compass (19, 14, 10, 8, 4: fewer)
     window_px: int = WINDOW_PX
     cell_m: float = WINDOW_CELL_M
     widths: tuple[int, ...] = (16, 32, 48, 64)   # FP-LGN conv stages

@@ -34,14 +34,32 @@ def landmark_axes(m: Map, landmark: str) -> np.ndarray:
 
 #: per input width, the channels that change sign when the map is mirrored: the pose channels'
 #: two "across" coordinates (a mirror reverses which side is left)
-MIRROR_NEGATED = {14: (11, 13)}
+MIRROR_NEGATED = {14: (11, 13), 19: (11, 13), 25: (11, 13)}
+#: per input width, the compass channels (beyond the north, east, south, west face; off the
+#: north-south, east-west faces), which trade places when the map is turned or mirrored
+COMPASS_CHANNELS = {25: (19, 20, 21, 22, 23, 24)}
+
+
+def _compass_permutation(c: int, k: int, mirror: bool) -> np.ndarray | None:
+    """The channel order that turns the compass channels with the map (mirror first, then ``k``
+    quarter turns counter-clockwise); None for an input without them."""
+    if c not in COMPASS_CHANNELS:
+        return None
+    N, E, S, W, NS, EW = COMPASS_CHANNELS[c]
+    order = np.arange(c)
+    if mirror:  # east and west trade places
+        order[[E, W]] = order[[W, E]]
+    for _ in range(k % 4):  # a quarter turn: what faced east now faces north, north -> west ...
+        order[[N, W, S, E, NS, EW]] = order[[E, N, W, S, EW, NS]]
+    return order
 
 
 def dihedral_window(raster: np.ndarray, q: np.ndarray, k: int, mirror: bool) -> tuple[np.ndarray, np.ndarray]:
     """A landmark window and its query points (window px) as seen on the map mirrored (x -> -x,
     first) and turned ``k`` quarter turns counter-clockwise: the window is centred on the
     landmark and its cell centres are symmetric about that centre, so flipping / rotating the
-    array is the same picture (``MIRROR_NEGATED`` channels change sign under the mirror).
+    array is the same picture (``MIRROR_NEGATED`` channels change sign under the mirror, the
+    ``COMPASS_CHANNELS`` trade places).
     raster [C, S, S] (row 0 south), q [N, 2] -> the same shapes. Relations are relabelled by
     the caller (``data.dihedral_relation``)."""
     r = raster
@@ -52,6 +70,9 @@ def dihedral_window(raster: np.ndarray, q: np.ndarray, k: int, mirror: bool) -> 
             r = r.copy()
             r[list(neg)] *= -1
     r = np.rot90(r, k=-(k % 4), axes=(1, 2))  # row 0 is south: this is counter-clockwise on the map
+    order = _compass_permutation(r.shape[0], k, mirror)
+    if order is not None:
+        r = r[order]
     return np.ascontiguousarray(r), dihedral_points(q, k, mirror, raster.shape[-1])
 
 
@@ -82,13 +103,66 @@ def pose_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
     return out
 
 
+def facing_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
+    """float32 [5, H, W]: each cell centre in the landmark's **facing frames**, the coordinates
+    the directional semantics (``chatsearch.ground.semantics``) are written in: forward and
+    lateral distance from its nearest own entrance, along that entrance's outward wall normal
+    (its street face where it has no entrances); forward distance beyond its street face (the
+    face towards its front road) and lateral distance off that face; forward distance beyond the
+    far edge of the front road ("across from"). Metres / ``DISTANCE_SCALE_M``, clipped to
+    +-``DISTANCE_CLIP``. Without roads the street face is the south face, as in the semantics.
+
+    The pose channels say where a cell lies from the landmark's centre; these say where it lies
+    from the landmark's entrance, face and street. Every value is a distance along directions
+    that turn with the map (but for the south face of a map without roads), so a flip or turn of
+    the window leaves them as they are."""
+    b = m.building(landmark)
+    X, Y = grid.centers()
+    f = LandmarkFeatures(m, b, X, Y)
+    street = f.street
+    n_s = street[0] if street is not None else np.array([0.0, -1.0])
+    u_s, v_s = f.face_uv(n_s)
+    u_across = u_s - (street[1] + street[2] / 2.0) if street is not None else u_s
+    if b.entrances:
+        fr = f.front("entrance")
+        d2 = (f.x[None] - fr.origins[:, 0, None]) ** 2 + (f.y[None] - fr.origins[:, 1, None]) ** 2
+        nearest = np.argmin(d2, axis=0)
+        u_e, v_e = np.empty_like(f.x), np.empty_like(f.x)
+        for k, (o, n) in enumerate(zip(fr.origins, fr.normals)):
+            sel = nearest == k
+            u, v = f.cone_uv(o, n)
+            u_e[sel], v_e[sel] = u[sel], v[sel]
+    else:
+        u_e, v_e = u_s, v_s
+    out = np.stack([u_e, v_e, u_s, v_s, u_across]).reshape((5,) + grid.shape).astype(np.float32)
+    np.clip(out / DISTANCE_SCALE_M, -DISTANCE_CLIP, DISTANCE_CLIP, out=out)
+    return out
+
+
+def compass_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
+    """float32 [6, H, W]: each cell centre's forward distance beyond the landmark's north, east,
+    south and west face, and its lateral distance off the north-south and the east-west faces
+    (the (u, v) of the compass relations in ``chatsearch.ground.semantics``; metres /
+    ``DISTANCE_SCALE_M``, clipped to +-``DISTANCE_CLIP``). These name map directions, so a turn
+    or flip of the window moves them between channels (``COMPASS_CHANNELS``)."""
+    from chatsearch.ground.geometry import COMPASS
+
+    X, Y = grid.centers()
+    f = LandmarkFeatures(m, m.building(landmark), X, Y)
+    uv = {r: f.face_uv(COMPASS[r]) for r in ("north of", "east of", "south of", "west of")}
+    out = np.stack([uv["north of"][0], uv["east of"][0], uv["south of"][0], uv["west of"][0],
+                    uv["north of"][1], uv["east of"][1]]).reshape((6,) + grid.shape).astype(np.float32)
+    np.clip(out / DISTANCE_SCALE_M, -DISTANCE_CLIP, DISTANCE_CLIP, out=out)
+    return out
+
+
 def lgn_input(m: Map, landmark: str, cfg: LGNConfig, grid: Grid | None = None) -> np.ndarray:
     """The network input on the landmark's window: float32 [in_channels, S, S] = the four
     ``rasterize`` channels, then (with 8 or more channels) the four ``distance_channels``, then
     (with 10 or 14) the two ``reference_channels`` (its own entrances, its front road), then
     (with 14) the four ``pose_channels``."""
-    if cfg.in_channels not in (4, 8, 10, 14):
-        raise ValueError(f"in_channels must be 4, 8, 10 or 14, not {cfg.in_channels}")
+    if cfg.in_channels not in (4, 8, 10, 14, 19, 25):
+        raise ValueError(f"in_channels must be 4, 8, 10, 14, 19 or 25, not {cfg.in_channels}")
     grid = grid or landmark_window(m, landmark, cfg)
     binary = rasterize(m, landmark, grid)
     if cfg.in_channels == 4:
@@ -96,8 +170,12 @@ def lgn_input(m: Map, landmark: str, cfg: LGNConfig, grid: Grid | None = None) -
     parts = [binary, distance_channels(m, landmark, grid, binary)]
     if cfg.in_channels >= 10:
         parts.append(reference_channels(m, landmark, grid))
-    if cfg.in_channels == 14:
+    if cfg.in_channels >= 14:
         parts.append(pose_channels(m, landmark, grid))
+    if cfg.in_channels >= 19:
+        parts.append(facing_channels(m, landmark, grid))
+    if cfg.in_channels == 25:
+        parts.append(compass_channels(m, landmark, grid))
     return np.concatenate(parts)
 
 

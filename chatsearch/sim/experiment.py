@@ -23,7 +23,7 @@ from chatsearch.sim.episode import MODES, POLICIES, STEP_LIMIT, World, run_episo
 from chatsearch.sim.scenario import N_CAMERAS, random_scenario
 from chatsearch.world.regions import list_regions
 
-EXPERIMENT_VERSION = 4
+EXPERIMENT_VERSION = 5  # +1 whenever a result would change for the same config (5: LGN views)
 
 
 @dataclass(frozen=True)
