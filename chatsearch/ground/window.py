@@ -159,8 +159,9 @@ def compass_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
 def lgn_input(m: Map, landmark: str, cfg: LGNConfig, grid: Grid | None = None) -> np.ndarray:
     """The network input on the landmark's window: float32 [in_channels, S, S] = the four
     ``rasterize`` channels, then (with 8 or more channels) the four ``distance_channels``, then
-    (with 10 or 14) the two ``reference_channels`` (its own entrances, its front road), then
-    (with 14) the four ``pose_channels``."""
+    (with 10 or more) the two ``reference_channels`` (its own entrances, its front road), then
+    (with 14 or more) the four ``pose_channels``, then (with 19 or 25) the five
+    ``facing_channels``, then (with 25, the default) the six ``compass_channels``."""
     if cfg.in_channels not in (4, 8, 10, 14, 19, 25):
         raise ValueError(f"in_channels must be 4, 8, 10, 14, 19 or 25, not {cfg.in_channels}")
     grid = grid or landmark_window(m, landmark, cfg)
