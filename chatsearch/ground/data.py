@@ -353,6 +353,12 @@ def dihedral_relation(rel: str, k: int, mirror: bool) -> str:
     return rel
 
 
+def dihedral_relation_index(k: int, mirror: bool) -> np.ndarray:
+    """int64 [14]: the index (into ``RELATIONS``) each relation's index becomes under
+    ``dihedral_relation``."""
+    return np.array([RELATIONS.index(dihedral_relation(r, k, mirror)) for r in RELATIONS], np.int64)
+
+
 def dihedral_map(m: Map, k: int, mirror: bool) -> tuple[Map, Callable]:
     """``m`` mirrored (x -> -x, first) and turned ``k`` quarter turns counter-clockwise about its
     centre; returns the new map and the point transform ``(x, y) -> (x', y')``."""

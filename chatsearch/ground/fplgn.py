@@ -36,12 +36,6 @@ DIHEDRAL_VIEWS = ((0, False), (2, False), (1, False), (3, False), (0, True), (2,
 DEFAULT_VIEWS = 4
 
 
-def _relation_map(k: int, mirror: bool) -> np.ndarray:
-    from chatsearch.ground.data import dihedral_relation
-
-    return np.array([RELATIONS.index(dihedral_relation(r, k, mirror)) for r in RELATIONS])
-
-
 class MapTooSmall(ChatsearchError):
     pass
 
@@ -99,7 +93,9 @@ class LGNGrounder:
         self.net, self.meta = net, meta or {}
         self.name = net.cfg.arch
         self.views = DIHEDRAL_VIEWS[:views]
-        self._rel = [_relation_map(k, mi) for k, mi in self.views]
+        from chatsearch.ground.data import dihedral_relation_index
+
+        self._rel = [dihedral_relation_index(k, mi) for k, mi in self.views]
         if threads:
             torch.set_num_threads(threads)
 

@@ -18,8 +18,8 @@ from typing import Iterator
 import numpy as np
 import torch
 
-from chatsearch.ground.data import (DataPaths, PointSet, dihedral_map, dihedral_relation, load_crowd_csv,
-                                    resolve_map)
+from chatsearch.ground.data import (DataPaths, PointSet, dihedral_map, dihedral_relation, dihedral_relation_index,
+                                    load_crowd_csv, resolve_map)
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
 from chatsearch.ground.window import dihedral_window, landmark_window, lgn_input, to_window_px
 from chatsearch.vocab import RELATIONS
@@ -67,8 +67,7 @@ def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = N
 
 
 #: the relation index each relation index becomes under (quarter turns k, mirror)
-_REL_MAP = {(k, mi): np.array([REL_INDEX[dihedral_relation(r, k, mi)] for r in RELATIONS], np.int64)
-            for k in range(4) for mi in (False, True)}
+_REL_MAP = {(k, mi): dihedral_relation_index(k, mi) for k in range(4) for mi in (False, True)}
 
 
 def dihedral_image(img: Image, k: int, mirror: bool) -> Image:
