@@ -116,24 +116,16 @@ def facing_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
     from the landmark's entrance, face and street. Every value is a distance along directions
     that turn with the map (but for the south face of a map without roads), so a flip or turn of
     the window leaves them as they are."""
-    b = m.building(landmark)
+    from chatsearch.ground.semantics import directional_uv
+
     X, Y = grid.centers()
-    f = LandmarkFeatures(m, b, X, Y)
-    street = f.street
-    n_s = street[0] if street is not None else np.array([0.0, -1.0])
-    u_s, v_s = f.face_uv(n_s)
-    u_across = u_s - (street[1] + street[2] / 2.0) if street is not None else u_s
-    if b.entrances:
-        fr = f.front("entrance")
-        d2 = (f.x[None] - fr.origins[:, 0, None]) ** 2 + (f.y[None] - fr.origins[:, 1, None]) ** 2
-        nearest = np.argmin(d2, axis=0)
-        u_e, v_e = np.empty_like(f.x), np.empty_like(f.x)
-        for k, (o, n) in enumerate(zip(fr.origins, fr.normals)):
-            sel = nearest == k
-            u, v = f.cone_uv(o, n)
-            u_e[sel], v_e[sel] = u[sel], v[sel]
-    else:
-        u_e, v_e = u_s, v_s
+    f = LandmarkFeatures(m, m.building(landmark), X, Y)
+    (u_s, v_s), = directional_uv("in front of", f, "street")
+    (u_across, _), = directional_uv("across from", f, "entrance")
+    cones = np.array(directional_uv("in front of", f, "entrance"))  # [K, 2, N], one per entrance
+    origins = f.front("entrance").origins
+    nearest = np.argmin((f.x[None] - origins[:, 0, None]) ** 2 + (f.y[None] - origins[:, 1, None]) ** 2, axis=0)
+    u_e, v_e = cones[nearest, :, np.arange(len(f.x))].T
     out = np.stack([u_e, v_e, u_s, v_s, u_across]).reshape((5,) + grid.shape).astype(np.float32)
     np.clip(out / DISTANCE_SCALE_M, -DISTANCE_CLIP, DISTANCE_CLIP, out=out)
     return out
