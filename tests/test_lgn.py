@@ -156,12 +156,13 @@ def test_cli_reports_weight_problems(tmp_path, monkeypatch, capsys):
     assert "too small for fplgn" in capsys.readouterr().err
 
 
-def test_shipped_fplgn_weights_ground_a_real_map():
-    """The real thing: the shipped FP-LGN on a bundled region."""
+@pytest.mark.parametrize("arch", ["fplgn", "clgn"])
+def test_shipped_weights_ground_a_real_map(arch):
+    """The real thing: the shipped FP-LGN and C-LGN (float16 on disk) on a bundled region."""
     from chatsearch.paths import models_dir
 
-    g = LGNGrounder.load("fplgn", models_dir() / "fplgn.safetensors")
-    assert g.meta["stages"] == [1, 2, 3] and g.meta["data_digest"]
+    g = LGNGrounder.load(arch, models_dir() / f"{arch}.safetensors")
+    assert g.meta["arch"] == arch and g.meta["stages"] == [1, 2, 3] and g.meta["data_digest"]
     m = load_map()
     grid = Grid.for_map(m, 4.0)
     near = g.likelihood(Observation("bag", "near", "building 3"), m, grid)

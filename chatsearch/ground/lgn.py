@@ -107,7 +107,7 @@ class FPNBackbone(nn.Module):
 
 class ResNetBackbone(nn.Module):
     """torchvision resnet34 (randomly initialised, conv1 over the input channels), last stage only:
-    [B, 4, S, S] -> {"c5": [B, 512, S/32, S/32]}."""
+    [B, C_in, S, S] -> {"c5": [B, 512, S/32, S/32]}."""
 
     def __init__(self, in_ch=4):
         super().__init__()
