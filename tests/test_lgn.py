@@ -158,7 +158,7 @@ def test_cli_reports_weight_problems(tmp_path, monkeypatch, capsys):
 
 @pytest.mark.parametrize("arch", ["fplgn", "clgn"])
 def test_shipped_weights_ground_a_real_map(arch):
-    """The real thing: the shipped FP-LGN and C-LGN (float16 on disk) on a bundled region."""
+    """The real thing: the shipped FP-LGN and C-LGN (C-LGN is float16 on disk) on a bundled region."""
     from chatsearch.paths import models_dir
 
     g = LGNGrounder.load(arch, models_dir() / f"{arch}.safetensors")
