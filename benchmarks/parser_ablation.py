@@ -1,7 +1,10 @@
 """What each part of the LLM parser buys: exact-record accuracy and latency of every pipeline
 on a parse benchmark, beside the rule-based baseline. Prints a table and writes JSON.
 
-Rows (chatsearch/parse/llm.py, ``mode``):
+Rows of the tuned parser (chatsearch/parse/tuned.py):
+  tuned      the default: SmolLM2-135M with the shipped LoRA adapter, the per-sentence span grammar
+  untuned    the same grammar and resolver, the base model without the adapter, a few-shot prompt
+Rows of the front-end parser (chatsearch/parse/llm.py, ``mode``; ``--parser llm-frontend``):
   rules      the deterministic rule-based parser (no model)
   naive      SmolLM2 with a JSON few-shot prompt on the raw sentence, whole map in the grammar
   raw        the fact-format prompt on the raw sentence, whole map in the grammar
@@ -30,6 +33,7 @@ from chatsearch.parse.evaluate import evaluate_parser, load_benchmark
 from chatsearch.parse.llm import MODES, LlamaParser, prepare
 from chatsearch.parse.mentions import OPEN, find_mentions
 from chatsearch.parse.rules import RuleParser
+from chatsearch.parse.tuned import TunedParser
 
 
 class SlotsOnly:
@@ -73,7 +77,8 @@ def choices(records) -> tuple[int, int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("file", nargs="?", default="tests/data/parse_dev.jsonl")
-    ap.add_argument("--modes", default="rules," + ",".join(reversed(MODES)) + ",slots")
+    ap.add_argument("--modes", default="rules,slots,full,untuned,tuned",
+                    help="rows, any of: tuned, untuned, rules, slots, " + ", ".join(MODES))
     ap.add_argument("--json", default=None, help="write the rows here")
     args = ap.parse_args()
     records = load_benchmark(args.file)
@@ -81,7 +86,8 @@ def main() -> None:
     rows = {}
     for mode in args.modes.split(","):
         t = time.perf_counter()
-        parser = {"rules": RuleParser, "slots": SlotsOnly}.get(mode, lambda: LlamaParser(mode=mode))()
+        parser = {"rules": RuleParser, "slots": SlotsOnly, "tuned": TunedParser,
+                  "untuned": lambda: TunedParser(adapter=False, few_shot=True)}.get(mode, lambda: LlamaParser(mode=mode))()
         load_s = time.perf_counter() - t
         if hasattr(parser, "warm_up"):  # fill the prompt cache
             parser.warm_up(records[0].context)
@@ -95,11 +101,12 @@ def main() -> None:
         con.print(f"{mode}: {s['accuracy']:.1%} ({s['n']} records), median {s['latency_ms']['median']:.0f} ms")
     grounded, choice = choices(records)
     tab = Table(title=f"parser ablation on {args.file} ({len(records)} records)")
-    for c in ("pipeline", "exact records", "target", "relation", "landmark", "negated", "median ms", "p95 ms"):
+    for c in ("pipeline", "exact records", "dangerous", "target", "relation", "landmark", "negated", "median ms",
+              "p95 ms"):
         tab.add_column(c, justify="right" if c != "pipeline" else "left")
     for mode, s in rows.items():
         fa = s["field_accuracy"]
-        tab.add_row(mode, f"{s['accuracy']:.1%}", *(f"{fa[f]:.1%}" for f in ("target", "relation", "landmark", "negated")),
+        tab.add_row(mode, f"{s['accuracy']:.1%}", str(s["dangerous"]), *(f"{fa[f]:.1%}" for f in ("target", "relation", "landmark", "negated")),
                     f"{s['latency_ms']['median']:.0f}", f"{s['latency_ms']['p95']:.0f}")
     con.print(tab)
     con.print(f"full pipeline: {grounded} of {len(records)} sentences name something to ground and reach the "

@@ -127,6 +127,8 @@ def _train(args) -> int:
     from chatsearch.ground.evaluate import fit_expert
     from chatsearch.paths import models_dir
 
+    if args.arch == "parser":
+        return _train_parser(args)
     init = None
     if args.arch != "expert" and args.init:  # check the file before any long work
         from chatsearch.ground.fplgn import load_weights
@@ -150,6 +152,32 @@ def _train(args) -> int:
         print(f"fitted expert parameters ({len(crowd)} judgements, {wall:.0f} s) -> {dest}")
         return 0
     return _train_lgn(args, paths, out, init)
+
+
+def _train_parser(args) -> int:
+    """The parser's LoRA adapter: written to --runs (default runs/parser); copied over the shipped
+    one only with --out."""
+    import shutil
+    from pathlib import Path
+
+    from chatsearch.parse.finetune import TRAIN_DEFAULTS, train_adapter
+
+    runs = Path(args.runs if args.runs != "runs" else "runs/parser")
+    kw = dict(TRAIN_DEFAULTS)
+    if args.epochs:
+        kw["epochs"] = float(args.epochs)
+    if args.lr:
+        kw["lr"] = args.lr
+    meta = train_adapter(runs, seed=args.seed, log=lambda m: print(m, flush=True), **kw)
+    made = runs / "parser-lora.gguf"
+    print(f"adapter ({meta['steps']} steps, {meta['train_minutes']} min) -> {made}")
+    if args.out:
+        dest = Path(args.out) / made.name
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(made, dest)
+        (Path(args.out) / "parser-lora.json").write_text((runs / "train_meta.json").read_text())
+        print(f"copied to {dest}")
+    return 0
 
 
 def _train_lgn(args, paths, out, init) -> int:
@@ -329,10 +357,10 @@ def _make_parser(name: str, llm: str | None = None):
 
     from chatsearch.parse.base import get_parser
 
-    if name != "llm":
+    if name not in ("llm", "llm-frontend"):
         return get_parser(name)
     try:
-        return get_parser("llm", model_path=llm)
+        return get_parser(name, model_path=llm)
     except ImportError as e:
         err: ChatsearchError = ChatsearchError(f"llama-cpp-python is not installed ({e}); run `make install`")
     except ChatsearchError as e:
@@ -343,35 +371,81 @@ def _make_parser(name: str, llm: str | None = None):
     return get_parser("rules")
 
 
+def _landmark_names(spec: str) -> tuple[str, ...]:
+    """--landmarks: comma-separated names, or a JSON file (a list, or an object with "landmarks",
+    such as one benchmark record)."""
+    import json as _json
+    from pathlib import Path
+
+    if spec.endswith(".json"):
+        p = Path(spec)
+        if not p.is_file():
+            raise ChatsearchError(f"--landmarks {spec}: no such file; give 'a,b,c' or a JSON file of names")
+        try:
+            d = _json.loads(p.read_text(encoding="utf-8"))
+        except (_json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise ChatsearchError(f"--landmarks {spec}: not JSON ({e})") from None
+        names = d.get("landmarks") if isinstance(d, dict) else d
+        if not isinstance(names, list) or not all(isinstance(x, str) for x in names):
+            raise ChatsearchError(f"--landmarks {spec}: expected a list of names or {{\"landmarks\": [...]}}")
+    else:
+        names = spec.split(",")
+    names = [" ".join(x.lower().split()) for x in names if x.strip()]
+    if not names:
+        raise ChatsearchError("--landmarks: no names given; use 'building 1,city library,...'")
+    return tuple(dict.fromkeys(names))
+
+
 def _parse(args) -> int:
     import json as _json
 
-    from chatsearch.errors import UnknownLandmark
     from chatsearch.parse.base import ParseContext
-    from chatsearch.world.regions import load_map
+    from chatsearch.parse.evaluate import utterance_of
 
-    m = load_map(args.map)
-    ctx = ParseContext.from_map(m, tuple(args.targets.split(",")))
+    targets = tuple(t.strip().lower() for t in args.targets.split(",") if t.strip())
+    if not targets:
+        raise ChatsearchError("--targets: give at least one target, e.g. --targets bag,person")
+    if args.landmarks:
+        if args.map:
+            raise ChatsearchError("give --map or --landmarks, not both")
+        if args.landmarks.endswith(".json") and args.targets == "bag":  # a benchmark record names its targets
+            import json as _j
+            from pathlib import Path as _P
+
+            try:
+                d = _j.loads(_P(args.landmarks).read_text(encoding="utf-8"))
+                if isinstance(d, dict) and isinstance(d.get("targets"), list) and d["targets"]:
+                    targets = tuple(str(t).lower() for t in d["targets"])
+            except (OSError, ValueError):
+                pass  # _landmark_names says what is wrong
+        ctx = ParseContext(_landmark_names(args.landmarks), targets)
+    else:
+        from chatsearch.world.regions import load_map
+
+        ctx = ParseContext.from_map(load_map(args.map), targets)
     parser = _make_parser(args.parser, args.llm)
     lines = args.sentences or [ln.rstrip("\n") for ln in sys.stdin]
     status = 0
     for text in lines:
-        try:
-            obs = [type(o)(o.target, o.relation, ctx.canonical(o.landmark), o.negated) for o in parser.parse(text, ctx)]
-            err = None
-        except UnknownLandmark as e:
-            obs, err, status = [], str(e), 2
+        u = utterance_of(parser, text, ctx)
+        obs = [type(o)(o.target, o.relation, ctx.canonical(o.landmark), o.negated) for o in u.fusable()]
+        if u.unknown and not obs:
+            status = 2
         if args.json:
-            print(_json.dumps({"sentence": text, "observations": [o.to_dict() for o in obs],
-                               **({"error": "unknown_landmark", "message": err} if err else {})}))
-        elif err:
-            print(f"{text}\n  ! {err}")
-        else:
-            print(text)
-            for o in obs:
-                print(f"  - {o}")
-            if not obs:
-                print("  (no location information)")
+            print(_json.dumps({"sentence": text, **u.to_dict(), "observations": [o.to_dict() for o in obs]},
+                              ensure_ascii=False))
+            continue
+        print(f"{text}\n  [{u.kind}]")
+        for o in obs:
+            print(f"  - {o}")
+        for o in u.about:
+            print(f"  ? {o}")
+        for c in u.corrections:
+            print(f"  ~ {c.target} {'not ' if c.negated else ''}{c.relation} {c.place}")
+        for n in u.notes():
+            print(f"  ! {n}")
+        if not obs and not u.notes() and not u.corrections:
+            print("  (no location information)")
     return status
 
 
@@ -387,6 +461,11 @@ def _parse_eval(args) -> int:
     with _RichProgress() as prog:
         rep = evaluate_parser(parser, records, progress=prog)
     s = rep.summary(parser.name, getattr(parser, "model_path", None))
+    if args.details:
+        from pathlib import Path
+
+        Path(args.details).write_text("".join(_json.dumps(d, ensure_ascii=False) + "\n" for d in rep.details),
+                                      encoding="utf-8")
     if args.json:
         print(_json.dumps(s))
         return 0
@@ -396,7 +475,8 @@ def _parse_eval(args) -> int:
     con = Console()
     con.print(f"[bold]{parser.name}[/bold] on {args.file}: exact-record accuracy {s['accuracy']:.1%} "
               f"({rep.correct}/{rep.n}); latency median {s['latency_ms']['median']:.1f} ms, "
-              f"p95 {s['latency_ms']['p95']:.1f} ms")
+              f"p95 {s['latency_ms']['p95']:.1f} ms; dangerous errors {rep.dangerous}"
+              + (f"; kind accuracy {s['kind_accuracy']:.1%}" if s["kind_accuracy"] is not None else ""))
     con.print("per-field accuracy: " + ", ".join(f"{f} {s['field_accuracy'][f]:.1%}" for f in FIELDS))
     rels = sorted({e for e, _ in rep.confusion} | {g for _, g in rep.confusion})
     t = Table(title="relation confusion (rows: expected, columns: predicted)")
@@ -628,8 +708,9 @@ def build_parser() -> argparse.ArgumentParser:
     maps.set_defaults(func=_maps_list, json=False)
 
     def parser_args(sp):
-        sp.add_argument("--parser", default="llm", choices=["llm", "rules"],
-                        help="llm (default: llama.cpp held to a grammar) or rules (the deterministic baseline)")
+        sp.add_argument("--parser", default="llm", choices=["llm", "llm-frontend", "rules"],
+                        help="llm (default: the tuned model under a per-sentence grammar), llm-frontend (the "
+                        "untuned model behind a rule front end) or rules (the deterministic baseline)")
         sp.add_argument("--llm", default=None, metavar="FILE.gguf",
                         help="GGUF for --parser llm (default: $CHATSEARCH_LLM, else the bundled SmolLM2-135M)")
 
@@ -656,7 +737,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     pa = sub.add_parser("parse", help="parse sentences (arguments, or stdin lines) into observations")
     pa.add_argument("sentences", nargs="*")
-    pa.add_argument("--map", default=None)
+    pa.add_argument("--map", default=None, help="the map whose places the sentences name (default: the default region)")
+    pa.add_argument("--landmarks", default=None, metavar="NAMES|FILE.json",
+                    help="the place names to use instead of a map: 'a,b,c', or a JSON file with a list of names "
+                    "(or an object with \"landmarks\")")
     pa.add_argument("--targets", default="bag", help="comma-separated targets of the scenario")
     parser_args(pa)
     pa.add_argument("--json", action="store_true", help="JSON lines")
@@ -665,6 +749,7 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("file")
     parser_args(pe)
     pe.add_argument("--json", action="store_true")
+    pe.add_argument("--details", default=None, metavar="FILE.jsonl", help="write every record's result to FILE")
     pe.set_defaults(func=_parse_eval)
 
     ex = sub.add_parser("experiment", help="the collaborative search experiment (Table II)")
@@ -674,7 +759,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--modes", nargs="+", default=["human-robot", "robot-only", "human-only", "uninformed"])
     ex.add_argument("--workers", type=int, default=1)
     ex.add_argument("--step-limit", type=int, default=10_000)
-    ex.add_argument("--parser", default="rules", choices=["llm", "rules"],
+    ex.add_argument("--parser", default="rules", choices=["llm", "llm-frontend", "rules"],
                     help="parser of the simulated operator's sentences (default rules, as Table II was measured)")
     ex.add_argument("--grounder", default="fplgn", help="fplgn (default) or expert, ...")
     ex.add_argument("--epsilon", type=float, default=0.05)
@@ -717,7 +802,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.set_defaults(func=_ground)
 
     t = sub.add_parser("train", help="train or fit a grounder")
-    t.add_argument("--arch", choices=["fplgn", "clgn", "expert"], default="fplgn")
+    t.add_argument("--arch", choices=["fplgn", "clgn", "expert", "parser"], default="fplgn",
+                   help="a grounder, or parser: the LoRA adapter of the LLM parser (needs the train extra)")
     t.add_argument("--stage", choices=["1", "2", "3", "all"], default="all",
                    help="curriculum stage(s) to train (FP-LGN/C-LGN); a single stage starts from --init or scratch")
     t.add_argument("--init", default=None, help="start from these weights (a .safetensors file)")

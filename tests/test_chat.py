@@ -286,3 +286,44 @@ def test_contradiction_is_explained_and_fuses_nothing(parts):
     text = dialogue(s, ["the bag is near building 3"], steps=0)
     assert "no possible location" in text and "nothing fused" in text
     assert s.sentences == [] and np.array_equal(s.belief.posterior, p0)
+
+
+@pytest.fixture(scope="module")
+def tuned_parts():
+    from chatsearch.parse.tuned import TunedParser
+
+    return TunedParser(), ExpertGrounder.load()
+
+
+def test_questions_commands_and_remarks_are_never_fused(tuned_parts):
+    s = new_session(tuned_parts)
+    before = s.belief.posterior.copy()
+    for line in ("did you check behind building 4 already?", "robot, go to building 9", "you're next to building 2"):
+        res = s.say(line)
+        assert not res.fused and res.kind in ("question", "command", "other") and "nothing fused" in res.error, res
+    assert np.array_equal(s.belief.posterior, before) and not s.sentences
+
+
+def test_a_correction_replaces_the_sentence_it_corrects(tuned_parts, tmp_path):
+    log = tmp_path / "c.jsonl"
+    sl = SessionLog(log)
+    s = new_session(tuned_parts, log=sl)
+    sl.write(s.header())
+    s.say("the bag is near building 4")
+    res = s.say("sorry, I meant 5")
+    assert res.fused and res.replaces_last and [str(o) for o in res.observations] == ["bag is near building 5"]
+    direct = new_session(tuned_parts)
+    direct.say("the bag is near building 5")
+    assert len(s.sentences) == 1 and np.allclose(s.belief.posterior, direct.belief.posterior)
+    sl.close()
+    again = SearchSession.resume(log, *tuned_parts)
+    assert np.allclose(again.belief.posterior, s.belief.posterior)
+    gone = again.say("scratch that")
+    assert gone.fused and not again.sentences
+
+
+def test_an_unknown_place_does_not_discard_the_rest(tuned_parts):
+    s = new_session(tuned_parts)
+    res = s.say("it's north of building 14, near the fence")
+    assert res.fused and [str(o) for o in res.observations] == ["bag is north of building 14"]
+    assert any("not on the map" in n for n in res.notes)

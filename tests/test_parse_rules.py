@@ -115,7 +115,8 @@ def test_cli_parse_and_parse_eval(capsys):
                                          "negated": True}]
     assert lines[1]["observations"] == []
     assert main(["parse", "near building 99"]) == 2
-    assert "no landmark 'building 99'" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "'building 99' is not on the map" in out
     assert main(["parse-eval", str(DATA / "parse_dev.jsonl"), "--parser", "rules", "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["n"] >= 300 and s["parser"] == "rules" and {"median", "p95"} <= set(s["latency_ms"])

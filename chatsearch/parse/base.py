@@ -29,6 +29,7 @@ class ParseContext:
     landmarks: tuple[str, ...]
     targets: tuple[str, ...] = DEFAULT_TARGETS
     aliases: dict = field(default_factory=dict, compare=False, hash=False)  # alias -> canonical id
+    last_landmark: str | None = field(default=None, compare=False, hash=False)  # what "it" / "there" may mean
 
     @classmethod
     def from_map(cls, m, targets=DEFAULT_TARGETS) -> "ParseContext":
@@ -64,6 +65,7 @@ def register(name: str):
 def get_parser(name: str, **kwargs) -> Parser:
     import chatsearch.parse.llm  # noqa: F401
     import chatsearch.parse.rules  # noqa: F401
+    import chatsearch.parse.tuned  # noqa: F401  (registers "llm", the default; the older one is "llm-frontend")
 
     if name not in _REGISTRY:
         raise UnknownParser(name, sorted(_REGISTRY))

@@ -145,7 +145,7 @@ class LlamaParser:
     ``mode`` picks the pipeline (module docstring); ``n_threads`` the CPU threads of llama.cpp.
     """
 
-    name = "llm"
+    name = "llm-frontend"
 
     def __init__(self, model_path: str | Path | None = None, n_threads: int = 2, seed: int = 0,
                  max_tokens: int = 64, mode: str = "full"):
@@ -272,6 +272,6 @@ def _unknown_phrase(t: str, relation: str) -> str:
     return m.group(1).strip() if m else "that place"
 
 
-@register("llm")
+@register("llm-frontend")
 def _make(llm: str | None = None, model_path: str | None = None, n_threads: int = 2, **_):
     return LlamaParser(model_path or llm, n_threads=n_threads)

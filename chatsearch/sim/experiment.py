@@ -69,6 +69,14 @@ class ExperimentConfig:
         weights = models_dir() / f"{self.grounder}.safetensors"
         if weights.is_file():  # retrained weights must not reuse old results
             d["weights"] = hashlib.sha256(weights.read_bytes()).hexdigest()
+        if self.parser == "llm":  # the parser's adapter is part of what it is
+            import os
+
+            from chatsearch.parse.tuned import default_adapter
+
+            ad = Path(os.environ.get("CHATSEARCH_PARSER_ADAPTER") or default_adapter())
+            if ad.is_file():
+                d["parser_adapter"] = hashlib.sha256(ad.read_bytes()).hexdigest()
         if self.scenario_file:  # keyed by the file's content, not its name
             d["scenario_file"] = [s.to_dict() for s in _file_scenarios(self.scenario_file)]
         return hashlib.sha256(json.dumps({**d, "v": EXPERIMENT_VERSION}, sort_keys=True).encode()).hexdigest()[:12]

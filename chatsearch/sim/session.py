@@ -48,6 +48,10 @@ class SayResult:
     fused: bool = False
     error: str | None = None  # why nothing was fused
     seconds: float = 0.0      # parse + ground + fuse
+    kind: str = "observation"  # observation | question | command | correction | other
+    notes: list[str] = field(default_factory=list)  # what was not used (places off the map, which one?)
+    replaces_last: bool = False  # a correction: the last fused sentence is taken back first
+    utterance: object = None     # the parser's whole answer (parse.utterance.Utterance), when it gives one
 
 
 class SessionLog:
@@ -224,17 +228,34 @@ class SearchSession:
         return self.fuse(self.interpret(text))
 
     def interpret(self, text: str) -> SayResult:
-        """Parse only (nothing changes yet): the observations, or why there are none."""
+        """Parse only (nothing changes yet): the observations, or why there are none. A question,
+        command or remark is never fused; a correction replaces the last fused sentence."""
+        from dataclasses import replace
+
         t0 = time.perf_counter()
         res = SayResult(text)
+        prev = self.sentences[-1].observations if self.sentences else []
         try:
+            if hasattr(self.parser, "parse_utterance"):
+                ctx = replace(self.ctx, last_landmark=prev[-1].landmark if prev else None)
+                u = self.parser.parse_utterance(text, ctx)
+                res.utterance, res.kind, res.notes = u, u.kind, u.notes()
+                obs = u.fusable(prev)
+                res.replaces_last = u.kind == "correction" and bool(self.sentences) and (u.retract or (
+                    bool(u.corrections) and obs != prev))
+                if u.kind == "correction" and not res.replaces_last:
+                    obs = []  # nothing it said could be used: the line before stands
+            else:
+                obs = self.parser.parse(text, self.ctx)
             res.observations = [Observation(o.target, o.relation, self.ctx.canonical(o.landmark), o.negated)
-                                for o in self.parser.parse(text, self.ctx)]
+                                for o in obs]
         except ChatsearchError as e:
             res.error = str(e)
         else:
-            if not res.observations:
-                res.error = "no location information in that sentence; nothing fused"
+            if res.kind == "correction" and not self.sentences:
+                res.error = "nothing to correct yet" if not res.observations else None
+            if not res.observations and not res.replaces_last and res.error is None:
+                res.error = "; ".join(res.notes) or "no location information in that sentence; nothing fused"
         res.seconds = time.perf_counter() - t0
         return res
 
@@ -244,14 +265,27 @@ class SearchSession:
         self.said += 1
         if res.error is None:
             try:
-                self._fuse(res.text, res.observations)
+                if res.replaces_last:  # take the corrected sentence back; restore it if the new one fails
+                    gone = self.sentences.pop()
+                    self._recompute()
+                    try:
+                        if res.observations:
+                            self._fuse(res.text, res.observations)
+                    except ChatsearchError:
+                        self.sentences.append(gone)
+                        self._recompute()
+                        raise
+                    self._write({"type": "undo"})  # logged before the sentence that replaces it
+                elif res.observations:
+                    self._fuse(res.text, res.observations)
                 res.fused = True
             except ChatsearchError as e:  # ZeroEvidence, or a grounder that cannot serve this map
                 res.error = str(e)
         res.seconds += time.perf_counter() - t0
         self.last = res
         self._write({"type": "sentence", "text": res.text, "observations": [o.to_dict() for o in res.observations],
-                     "fused": res.fused, "error": res.error})
+                     "fused": res.fused and bool(res.observations), "error": res.error, "kind": res.kind,
+                     **({"notes": res.notes} if res.notes else {})})
         return res
 
     def _fuse(self, text: str, obs: list[Observation]) -> None:

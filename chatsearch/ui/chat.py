@@ -23,7 +23,9 @@ from chatsearch.vocab import RELATIONS
 
 HELP = """\
 Type where you think the bag is, e.g. "the bag is near building 3" or "it's not in front of
-building 8"; the robot fuses it and searches. Commands:
+building 8"; the robot fuses it and searches. Places by name work too ("behind the library").
+A correction on its own line ("sorry, I meant 5") replaces the sentence before it. Questions,
+orders and remarks about others are never fused. Commands:
   /run          search until the robot finds the target (or the step limit)
   /step N       move the robot N steps (default 10)
   /undo         drop the last sentence and recompute the belief from the log
@@ -125,6 +127,10 @@ class ChatLoop:
             why = (res.error or "").rstrip(".")
             self.con.print(Text(f"  ! {why}" + ("" if "nothing fused" in why else "; nothing fused"), style="red"))
             return
+        for n in res.notes:  # fused, but part of the sentence could not be used
+            self.con.print(Text(f"  ! {n}", style="yellow"))
+        if res.replaces_last:
+            self.con.print("  (the correction replaces the previous sentence)")
         self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; entropy now {self.s.belief.entropy():.2f} bits")
         self.move(self.k)
 

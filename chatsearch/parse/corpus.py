@@ -1,0 +1,894 @@
+"""The training corpus of the tuned parser: generated operator lines with their answers.
+
+``generate(n, seed)`` draws ``Example`` s: a sentence, the scenario's targets, and the answer the
+model must write in the grammar of ``chatsearch.parse.tuned``::
+
+    observation | bag not near @ building 4 | bag behind @ library
+    question | bag behind @ 2
+    correction | bag same @ 5
+    other
+
+The kind first (observation, question, command, correction, other), then one fact per place:
+the target, "not" when the sentence says the target is not there, the relation (one of the 14,
+or "same" in a correction that changes only the place), "@" and the place **exactly as the
+sentence words it** (a span of its words, without a leading article). Place names come from the
+real OpenStreetMap regions that ship with chatsearch (building names, streets) and from
+compositional English names (halls, shops, churches, streets); the sentence shapes cover
+hedges, every form of negation, relation paraphrases, distances, "between", compass
+combinations, two targets, references back to a place, places not on any map, questions,
+commands, statements about the robot or other people, corrections in the same line and on
+their own line, radio chatter and typos.
+
+The generator never sees any evaluation set; held-out sets are written elsewhere.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+from dataclasses import dataclass
+from functools import lru_cache
+
+from chatsearch.parse.spans import strip_article, words
+
+# --- what a place is called ---------------------------------------------------------------------
+
+SURNAMES = ("johnson taylor smith garcia miller davis wilson anderson thomas moore jackson martin lee thompson white "
+            "harris clark lewis robinson walker young allen king wright scott green baker adams nelson hill campbell "
+            "mitchell roberts carter phillips evans turner torres parker collins edwards stewart morris murphy cook "
+            "rogers morgan peterson cooper reed bailey bell gomez kelly howard ward cox diaz richardson wood watson "
+            "brooks bennett gray james reyes cruz hughes price myers long foster sanders ross morales powell sullivan "
+            "russell ortiz jenkins gutierrez perry butler barnes fisher henderson coleman simmons patterson jordan "
+            "reynolds hamilton graham kim gonzales alexander ramos wallace griffin west cole hayes chavez gibson bryant "
+            "ellis stevens murray ford marshall owens mcdonald harrison ruiz kennedy wells alvarez woods mendoza "
+            "castillo olson webb washington tucker freeman burns henry vasquez snyder simpson crawford jimenez porter "
+            "mason shaw gordon wagner hunter romero hicks dixon hunt palmer robertson black holmes stone meyer boyd "
+            "mills warren fox rose rice moreno schmidt patel ferguson nichols herrera medina ryan fernandez weaver "
+            "daniels stephens gardner payne kelley dunn pierce arnold tran spencer peters hawkins grant hansen castro "
+            "hoffman hart elliott cunningham knight bradley barley nakamura okafor novak lindqvist virtanen korhonen "
+            "mäkinen nieminen hämäläinen laine heikkinen koskinen järvinen lehtonen").split()
+FIRST = ("claudia robert mary john james anne elizabeth george william thomas martin luther grace rosa albert marie "
+         "frances henry edith alan ada nelson harriet").split()
+SAINTS = "mary john peter paul james andrew luke mark michael george patrick joseph anne catherine nicholas".split()
+ADJ = ("oak elm maple pine cedar willow birch red blue green white black golden silver old new north south east west "
+       "royal grand central union liberty harbor river lake hill park garden market station bridge crown eagle lion "
+       "rose sun moon star ocean bay forest meadow stone iron copper").split()
+BUILDING_TYPES = ("hall", "house", "tower", "building", "centre", "center", "block", "library", "museum", "school",
+                  "academy", "gym", "arena", "theatre", "theater", "hotel", "hospital", "clinic", "church", "chapel",
+                  "cathedral", "court", "plaza", "lodge", "pavilion", "annex", "complex", "office", "station",
+                  "terminal", "warehouse", "garage", "depot", "mall", "market", "college", "institute", "lab")
+SHOPS = ("7-eleven", "starbucks", "mcdonald's", "subway", "walgreens", "cvs", "target", "whole foods", "trader joe's",
+         "dunkin", "chipotle", "burger king", "wendy's", "kfc", "pizza hut", "domino's", "taco bell", "shell",
+         "chase bank", "wells fargo", "bank of america", "post office", "fire station", "police station",
+         "city hall", "the sushi place", "the pizza place", "the taco truck", "the coffee shop", "the bakery",
+         "the pharmacy", "the bank", "the gas station", "the laundromat", "the bookstore", "the hardware store",
+         "the barber", "the florist", "the supermarket", "the deli", "the pub", "the bar", "the diner", "the cafe",
+         "the chinese restaurant", "the thai place", "the vet", "the dentist", "the daycare", "the parking garage",
+         "r-kioski", "k-market", "s-market", "alepa", "stockmann", "sokos", "hesburger", "fazer cafe", "ravintola kappeli")
+SHOP_KINDS = ("cafe", "café", "bakery", "pharmacy", "bank", "bar", "pub", "diner", "deli", "bistro", "grill",
+              "pizzeria", "sushi", "noodle bar", "bookshop", "bookstore", "market", "grocery", "kiosk", "salon",
+              "tavern", "brewery", "coffee", "tea room", "boutique", "gallery")
+STREET_TYPES = ("street", "avenue", "road", "lane", "boulevard", "drive", "way", "place", "court", "square")
+STREET_ABBR = {"street": "st", "avenue": "ave", "road": "rd", "boulevard": "blvd", "drive": "dr", "lane": "ln",
+               "square": "sq", "place": "pl", "court": "ct"}
+ORDINAL_STREETS = ("1st 2nd 3rd 4th 5th 6th 7th 8th 9th 10th 11th 12th 14th 15th 21st 23rd 42nd").split()
+#: things people name that are on no map (the parser must say so and keep the rest)
+UNKNOWN_PLACES = ("the fence", "the bins", "the dumpster", "the blue van", "the parking lot", "the car park",
+                  "the bus stop", "the fountain", "the statue", "the bench", "the tree", "the big tree", "the gate",
+                  "the main gate", "the loading dock", "the bike rack", "the playground", "the hedge", "the wall",
+                  "the stairs", "the lamp post", "the flagpole", "the train station", "the river", "the bridge",
+                  "the pond", "the kiosk", "the phone booth", "the trash can", "the skip", "the shed", "the garden",
+                  "the tennis court", "the football pitch", "the roundabout", "the crosswalk", "the traffic lights",
+                  "the mailbox", "the vending machine", "the benches", "the bushes", "the alley", "the tunnel",
+                  "the underpass", "the ramp", "the steps", "the fire hydrant", "the billboard", "the monument",
+                  "the construction site", "the scaffolding", "the pier", "the dock", "the taxi rank")
+
+REAL_BUILDINGS: tuple[str, ...] = ()
+REAL_STREETS: tuple[str, ...] = ()
+
+
+@lru_cache(maxsize=1)
+def _real_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Building and street names of the bundled OSM regions (lower case)."""
+    from importlib import resources
+
+    bld, st = set(), set()
+    for f in resources.files("chatsearch.data").joinpath("regions").iterdir():
+        if not f.name.endswith(".geojson"):
+            continue
+        for ft in json.loads(f.read_text(encoding="utf-8"))["features"]:
+            p = ft["properties"]
+            if p.get("name") and p.get("kind") == "building":
+                bld.add(p["name"].lower())
+            elif p.get("name") and p.get("kind") == "road":
+                st.add(p["name"].lower())
+    return tuple(sorted(bld)), tuple(sorted(st))
+
+
+def _deaccent(s: str) -> str:
+    return s.replace("ä", "a").replace("ö", "o").replace("å", "a").replace("é", "e")
+
+
+def english_building(r: random.Random) -> tuple[str, list[str]]:
+    """(map name, the ways people say it)."""
+    s, t = r.choice(SURNAMES), r.choice(BUILDING_TYPES)
+    kind = r.random()
+    if kind < 0.25:
+        f = r.choice(FIRST)
+        name = f"{f} {r.choice(SURNAMES)} {s} {t}" if r.random() < 0.3 else f"{f} {s} {t}"
+        ways = [name, f"{s} {t}", s, name.replace(f + " ", f[0] + ". ")]
+    elif kind < 0.4:
+        a = r.choice(ADJ)
+        name = f"{a} {t}"
+        ways = [name, f"the {name}", f"{a} {t}s" if r.random() < 0.1 else name]
+    elif kind < 0.5:
+        sa = r.choice(SAINTS)
+        tt = r.choice(("church", "chapel", "hospital", "school", "cathedral"))
+        name = f"st. {sa}'s {tt}"
+        ways = [name, f"st {sa}'s", f"st. {sa}'s", f"saint {sa}'s", f"st marys {tt}" if sa == "mary" else f"st {sa}s",
+                f"saint {sa}'s {tt}"]
+    elif kind < 0.6:
+        a, b = r.choice(SURNAMES), r.choice(ADJ)
+        name = f"{a} {b} house" if r.random() < 0.5 else f"{b} {a} building"
+        ways = [name, " ".join(name.split()[:2])]
+    elif kind < 0.72:
+        k = r.choice(SHOP_KINDS)
+        name = f"{r.choice(SURNAMES)}'s {k}" if r.random() < 0.5 else f"{r.choice(ADJ)} {k}"
+        ways = [name, f"the {k}", name.replace("'s", "s")]
+    elif kind < 0.85:
+        name = r.choice(SHOPS).removeprefix("the ")
+        ways = [name, f"the {name}", name.replace("-", " "), name.replace("7-eleven", "seven eleven")]
+    else:
+        name = f"{s} {t}"
+        ways = [name, f"the {t}", s, f"{s}"]
+    return name, ways
+
+
+def english_street(r: random.Random) -> tuple[str, list[str]]:
+    t = r.choice(STREET_TYPES)
+    base = r.choice(ORDINAL_STREETS) if r.random() < 0.3 else r.choice(SURNAMES + ADJ)
+    name = f"{base} {t}"
+    ways = [name, base, f"{base} {STREET_ABBR.get(t, t)}", f"{base} {STREET_ABBR.get(t, t)}."]
+    return name, ways
+
+
+def real_building(r: random.Random) -> tuple[str, list[str]]:
+    b = r.choice(_real_names()[0])
+    w = b.split()
+    ways = [b, _deaccent(b), b + " building" if len(w) == 1 else " ".join(w[:2])]
+    if w[-1] in ("talo", "kirkko") and len(w) > 1:
+        ways.append(w[0])
+    return b, ways
+
+
+def real_street(r: random.Random) -> tuple[str, list[str]]:
+    s = r.choice(_real_names()[1])
+    ways = [s, _deaccent(s)]
+    for suf in ("intie", "inkatu", "enkatu", "ankatu", "katu", "tie", "kuja", "ranta", "tori", "aukio", "puistikko"):
+        if s.endswith(suf) and len(s) - len(suf) >= 4:
+            stem = s[: -len(suf)]
+            ways += [stem, f"{stem} street", f"{s} street"]
+            break
+    return s, ways
+
+
+# --- how people talk ----------------------------------------------------------------------------
+
+#: canonical relation -> phrasings (a phrase may end in "of"/"from"/"to" before the place)
+REL_PHRASES: dict[str, tuple[str, ...]] = {
+    "at": ("at", "right at", "over at", "on", "down at", "up at"),
+    "by": ("by", "right by", "just by", "down by", "over by", "on the edge of"),
+    "near": ("near", "close to", "nearby", "near to", "not far from", "in the vicinity of", "around the area of",
+             "close by", "pretty close to", "a few metres from", "a few meters from", "within 50 m of",
+             "somewhere near", "in the neighbourhood of", "a short walk from", "a stone's throw from", "nr"),
+    "next to": ("next to", "beside", "right beside", "alongside", "adjacent to", "right next to", "immediately next to",
+                "up against", "flush against", "nxt to", "besides"),
+    "far from": ("far from", "far away from", "a long way from", "miles from", "well away from",
+                 "far off from"),
+    "in front of": ("in front of", "at the front of", "out front of", "by the entrance of", "by the front door of",
+                    "before", "at the main entrance of", "in frnt of", "infront of", "facing the entrance of"),
+    "behind": ("behind", "round the back of", "in the back of", "at the back of", "at the rear of", "in back of",
+               "around the back of", "out back of", "behnd", "back of", "to the rear of"),
+    "inside": ("inside", "in", "within", "inside of", "indoors at", "in the lobby of", "somewhere in", "insdie",
+               "in the basement of", "on the ground floor of"),
+    "around": ("around", "all around", "round", "somewhere around", "circling", "around the corner from"),
+    "across from": ("across from", "opposite", "across the street from", "across the road from", "opposite to",
+                    "on the other side of the road from", "on the other side of the street from", "facing",
+                    "directly across from", "accross from", "over the road from"),
+    "north of": ("north of", "to the north of", "on the north side of", "just north of", "north from", "above",
+                 "northward of", "up north of", "nrth of", "norht of"),
+    "south of": ("south of", "to the south of", "on the south side of", "just south of", "south from", "below",
+                 "southward of", "down south of", "souht of", "sth of"),
+    "east of": ("east of", "to the east of", "on the east side of", "just east of", "east from", "eastward of",
+                "right of", "est of", "eats of"),
+    "west of": ("west of", "to the west of", "on the west side of", "just west of", "west from", "westward of",
+                "left of", "wset of", "wst of"),
+}
+NEG_ONLY = {"far from": ("nowhere near",)}  # "nowhere near X" is "not near X", handled in the negation forms
+COMPASS_PAIRS = {"north-east": ("north of", "east of"), "northeast": ("north of", "east of"),
+                 "north-west": ("north of", "west of"), "northwest": ("north of", "west of"),
+                 "south-east": ("south of", "east of"), "southeast": ("south of", "east of"),
+                 "south-west": ("south of", "west of"), "southwest": ("south of", "west of"),
+                 "ne": ("north of", "east of"), "nw": ("north of", "west of"), "se": ("south of", "east of"),
+                 "sw": ("south of", "west of"), "n.e.": ("north of", "east of")}
+#: "outside X" is "inside X" negated: the fact is negated while the sentence is not
+OUTSIDE = ("outside", "outside of", "right outside", "just outside", "out of", "tied up outside", "waiting outside",
+           "standing outside", "parked outside", "out front of")
+#: words between a relation and its place that name nothing on the map
+FILLER_BEFORE = ("", "", "", "", "", "", "in the lot ", "under a car ", "on a bench ", "in the bushes ",
+                 "in the corner ", "on the ground ", "on the steps ", "up against the wall ", "somewhere ")
+#: details after a place that are not places ("3rd floor", "room 12")
+DETAILS_AFTER = ("",) * 40 + (", 2nd floor", ", 3rd floor", ", ground floor", ", room 12",
+                 " by the door", ", main entrance", ", near the top", ", left side", ", gate 4", " (the big one)",
+                 ", i think", ", not sure", ", last i saw")
+STREET_RELS = {"at": ("on", "at", "somewhere on", "parked on", "down on", "out on"),
+               "next to": ("along", "alongside", "beside", "next to"),
+               "across from": ("across", "on the other side of", "across from")}
+
+TARGET_WORDS: dict[str, tuple[str, ...]] = {
+    "bag": ("bag", "the bag", "the bag", "the black bag", "the holdall", "the package", "the item", "the bag"),
+    "backpack": ("backpack", "the backpack", "the rucksack", "the pack", "the backpack"),
+    "person": ("the person", "the guy", "the man", "the woman", "the suspect", "the individual", "him", "her",
+               "the person", "the subject", "the bloke", "the lady", "the old man", "the owner", "the guy in the grey hoodie",
+               "the man in the red jacket", "the target", "our guy"),
+    "suitcase": ("the suitcase", "the case", "the luggage", "the suitcase", "the trolley case"),
+    "bicycle": ("the bicycle", "the bike", "the cycle", "the bicycle", "the push bike"),
+    "dog": ("the dog", "the puppy", "the pup", "the dog"),
+    "child": ("the child", "the kid", "the little boy", "the little girl", "the child", "the toddler"),
+    "laptop": ("the laptop", "the computer", "the laptop bag"),
+    "package": ("the package", "the parcel", "the box"),
+    "drone": ("the drone", "the quadcopter"),
+    "wallet": ("the wallet", "the purse"),
+}
+#: other things people lose: the scenario may name any of them
+OTHER_TARGETS = ("phone", "stroller", "umbrella", "keys", "camera", "scooter", "briefcase", "box", "cat", "tablet",
+                 "toolbox", "guitar case", "handbag", "helmet", "jacket", "trolley", "cooler", "parcel", "crate",
+                 "skateboard", "wheelchair", "tent", "kayak", "ladder", "drone", "robot vacuum", "sign", "canister")
+COLOURS = ("red", "blue", "green", "white", "black", "silver", "yellow", "grey")
+VEHICLES = ("car", "van", "truck", "suv", "bike", "scooter", "motorbike", "pickup")
+VEHICLE_WORDS = {"car": ("car", "vehicle", "sedan"), "van": ("van",), "truck": ("truck", "lorry"), "suv": ("suv", "jeep"),
+                 "bike": ("bike", "bicycle"), "scooter": ("scooter",), "motorbike": ("motorbike", "motorcycle"),
+                 "pickup": ("pickup", "pickup truck")}
+OTHERS = ("a guard", "the guard", "a security guard", "my colleague", "a police officer", "the cops", "a man",
+          "a woman", "some kids", "a jogger", "a cyclist", "a delivery guy", "a dog", "a cat", "some pigeons",
+          "a crowd", "the janitor", "a bus", "a taxi", "a van", "the other team", "a fox", "two people", "a cleaner")
+
+COPULA = ("is",) * 12 + ("'s",) * 4 + ("was",) * 3 + ("is", "'s", "is", "was", "is sitting", "is lying", "was left", "is located", "was dropped", "is placed",
+          "was spotted", "is parked", "sits", "is hidden", "is stashed", "ended up", "was seen", "can be found",
+          "has been left", "is somewhere", "is just", "is right", "is still", "has been dumped", "lies")
+HEDGES = ("",) * 30 + ("i think ", "i guess ", "probably ", "maybe ", "pretty sure ", "looks like ", "seems like ",
+          "i reckon ", "i believe ", "as far as i can tell ", "from camera 3 i can see ", "on the feed ",
+          "i'm fairly sure ", "most likely ", "my guess is ", "it could be that ", "perhaps ", "i'd say ",
+          "from what i can see ", "someone told me ", "a witness says ", "dispatch says ")
+OPENERS = ("",) * 36 + ("ok ", "ok so ", "um ", "uh ", "hey ", "update: ", "copy, ", "alright, ", "so ",
+           "hmm ", "right, ", "heads up, ", "ok, ", "yeah ", "well ", "listen, ", "fyi ", "control here, ",
+           "unit 2 to base, ", "base, ")
+CLOSERS = ("",) * 20 + (".",) * 8 + ("!", " over", ", over", " lol", " i think", " pls check", " asap", "...",
+           " - over", " thanks", " 👍", " !!", " maybe", ", copy?")
+JOIN_POS = (" and ", ", and ", " but also ", ", ", " and also ", "; ", " plus ", ". also ", " while ", " whereas ", " and ")
+JOIN_CONTRAST = (" but ", ", but ", " though ", " however ", ". but ", " - ", " yet ")
+
+
+def _neg_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun: str) -> str:
+    """A sentence saying ``tgt`` is not ``rel_phrase`` ``place``, in one of many ways."""
+    if r.random() < 0.35:  # the plain shapes people type most
+        return r.choice((f"{tgt} is not {rel_phrase} {place}", f"{tgt} isn't {rel_phrase} {place}",
+                         f"{pronoun}'s not {rel_phrase} {place}", f"{pronoun} is not {rel_phrase} {place}",
+                         f"{pronoun} isn't {rel_phrase} {place}", f"not {rel_phrase} {place}"))
+    forms = [
+        f"{tgt} is not {rel_phrase} {place}", f"{tgt} isn't {rel_phrase} {place}", f"{tgt}'s not {rel_phrase} {place}",
+        f"{tgt} is definitely not {rel_phrase} {place}", f"{tgt} is no longer {rel_phrase} {place}",
+        f"there's no {tgt.removeprefix('the ')} {rel_phrase} {place}", f"no {tgt.removeprefix('the ')} {rel_phrase} {place}",
+        f"no sign of {tgt} {rel_phrase} {place}", f"i don't see {tgt} {rel_phrase} {place}",
+        f"i can't see {tgt} {rel_phrase} {place}", f"{pronoun} isnt {rel_phrase} {place}",
+        f"nobody has seen {tgt} {rel_phrase} {place}", f"no one saw {tgt} {rel_phrase} {place}",
+        f"noone has seen {tgt} {rel_phrase} {place}", f"nothing {rel_phrase} {place}",
+        f"{rel_phrase} {place} is clear", f"{rel_phrase} {place} is empty", f"checked {rel_phrase} {place}, nothing",
+        f"i doubt {pronoun}'s {rel_phrase} {place}", f"{pronoun}'s hardly {rel_phrase} {place}",
+        f"{tgt} was never {rel_phrase} {place}", f"couldn't find {tgt} {rel_phrase} {place}",
+        f"{pronoun} ain't {rel_phrase} {place}", f"not {rel_phrase} {place}", f"negative {rel_phrase} {place}",
+        f"{tgt} is not anywhere {rel_phrase} {place}", f"we found nothing {rel_phrase} {place}",
+        f"{rel_phrase} {place}: nothing", f"{tgt} can't be {rel_phrase} {place}", f"{pronoun} is nt {rel_phrase} {place}",
+        f"{tgt} wasnt {rel_phrase} {place}", f"there is nothing {rel_phrase} {place}",
+        f"{tgt} has not been seen {rel_phrase} {place}", f"{pronoun} won't be {rel_phrase} {place}",
+        f"there isn't any {tgt.removeprefix('the ')} {rel_phrase} {place}", f"i can't see {pronoun} {rel_phrase} {place}",
+        f"{tgt}s not {rel_phrase} {place}", f"{tgt} is not {rel_phrase} {place} anymore",
+        f"there is no {tgt.removeprefix('the ')} {rel_phrase} {place}", f"i don't think {pronoun}'s {rel_phrase} {place}",
+    ]
+    return r.choice(forms)
+
+
+def _pos_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun: str) -> str:
+    cop = r.choice(COPULA)
+    forms = [
+        f"{r.choice(HEDGES)}{tgt} {cop} {rel_phrase} {place}", f"{r.choice(HEDGES)}{pronoun}'s {rel_phrase} {place}",
+        f"{r.choice(HEDGES)}{pronoun} {cop} {rel_phrase} {place}", f"{tgt} {rel_phrase} {place}",
+        f"{rel_phrase} {place}", f"saw {tgt} {rel_phrase} {place}", f"i see {tgt} {rel_phrase} {place}",
+        f"there's a {tgt.removeprefix('the ')} {rel_phrase} {place}", f"{tgt} spotted {rel_phrase} {place}",
+        f"found {tgt} {rel_phrase} {place}", f"{pronoun} might be {rel_phrase} {place}",
+        f"{pronoun} could be {rel_phrase} {place}", f"{pronoun} should be {rel_phrase} {place}",
+        f"{tgt} seems to be {rel_phrase} {place}", f"{tgt} appears to be {rel_phrase} {place}",
+        f"target sighted {rel_phrase} {place}", f"{tgt} last seen {rel_phrase} {place}",
+        f"someone left {tgt} {rel_phrase} {place}", f"{r.choice(HEDGES)}{tgt} {cop} somewhere {rel_phrase} {place}",
+        f"{pronoun} is definitely {rel_phrase} {place}", f"{pronoun}s {rel_phrase} {place}",
+        f"the camera shows {tgt} {rel_phrase} {place}", f"{tgt} may be {rel_phrase} {place}",
+        f"{tgt}: {rel_phrase} {place}", f"there seems to be a {tgt.removeprefix('the ')} {rel_phrase} {place}",
+        f"i'm pretty sure i saw {tgt} {rel_phrase} {place}", f"{tgt} is prob {rel_phrase} {place}",
+    ]
+    return r.choice(forms)
+
+
+TYPO_KEEP = {"not", "no", "isn't", "isnt", "nothing", "never", "nobody"}
+
+
+def typo(r: random.Random, w: str) -> str:
+    if len(w) < 4 or not w.isalpha():
+        return w
+    i = r.randrange(1, len(w) - 1)
+    op = r.random()
+    if op < 0.3:
+        return w[:i] + w[i + 1] + w[i] + w[i + 2:]
+    if op < 0.6:
+        return w[:i] + w[i + 1:]
+    if op < 0.8:
+        return w[:i] + w[i] + w[i:]
+    return w[:i] + r.choice("aeiounrst") + w[i + 1:]
+
+
+def noisy(r: random.Random, text: str, rate: float, protect: set[str]) -> str:
+    """Typos in words no place phrase uses (places get their own variants); now and then two
+    short words run together ("nexto", "westof")."""
+    out = []
+    ws = text.split(" ")
+    k = 0
+    while k < len(ws):
+        w = ws[k]
+        if (k + 1 < len(ws) and r.random() < rate / 3 and w.isalpha() and ws[k + 1].isalpha() and len(w) + len(ws[k + 1]) <= 9
+                and w not in protect and ws[k + 1] not in protect and w not in TYPO_KEEP):
+            out.append(w + ws[k + 1])
+            k += 2
+            continue
+        out.append(typo(r, w) if w not in protect and w not in TYPO_KEEP and r.random() < rate else w)
+        k += 1
+    return " ".join(out)
+
+
+# --- a scenario and its places ------------------------------------------------------------------
+
+@dataclass
+class Place:
+    name: str          # the map's name (for building numbers: "building N")
+    ways: list[str]    # surface forms people use
+    kind: str          # building | street | shop | unknown
+
+    def say(self, r: random.Random) -> str:
+        return r.choice(self.ways)
+
+
+def number_ways(n: int) -> list[str]:
+    words_ = ("zero one two three four five six seven eight nine ten eleven twelve thirteen fourteen fifteen sixteen "
+              "seventeen eighteen nineteen twenty").split()
+    ways = [f"building {n}", f"building {n}", f"bldg {n}", f"{n}", f"{n}", f"#{n}", f"b{n}", f"bldg. {n}",
+            f"building #{n}", f"building no. {n}", f"building number {n}", f"blg {n}", f"no. {n}", f"house {n}",
+            f"block {n}", f"bulding {n}", f"buidling {n}", f"buiding {n}", f"the {n} building"]
+    if n < len(words_):
+        ways += [f"building {words_[n]}", words_[n]]
+    return ways
+
+
+def make_places(r: random.Random) -> list[Place]:
+    n = r.randint(5, 40)
+    places = [Place(f"building {k}", number_ways(k), "building") for k in range(1, n + 1)]
+    style = r.random()
+    for _ in range(r.choice((0, 1, 2, 3, 4, 6, 8))):
+        if style < 0.5:
+            nm, ways = english_building(r) if r.random() < 0.65 else english_street(r)
+        else:
+            nm, ways = real_building(r) if r.random() < 0.4 else real_street(r)
+        kind = "street" if any(nm.endswith(t) for t in STREET_TYPES + ("katu", "tie", "kuja", "ranta", "tori")) else "shop"
+        places.append(Place(nm, [w for w in ways if w], kind))
+    return places
+
+
+def make_targets(r: random.Random) -> tuple[list[str], dict[str, list[str]]]:
+    """The scenario's targets and how each may be called."""
+    if r.random() < 0.2:  # vehicles of two colours
+        v = r.choice(VEHICLES)
+        c1, c2 = r.sample(COLOURS, 2)
+        tg = [f"{c1} {v}", f"{c2} {v}"]
+        calls = {f"{c}": [f"the {c} {w}" for w in VEHICLE_WORDS[v]] + [f"the {c} one", f"{c} {v}"] for c in (c1, c2)}
+        return tg, {f"{c} {v}": calls[c] for c in (c1, c2)}
+    k = r.random()
+    names = list(TARGET_WORDS)
+    if k < 0.12:  # something else: the model reads its name from the targets line
+        tg = r.sample(OTHER_TARGETS, r.choice((1, 1, 2)))
+        return tg, {t: [f"the {t}", f"the {t}", t, f"my {t}", f"the {r.choice(COLOURS)} {t}"] for t in tg}
+    if k < 0.55:
+        tg = ["bag"]
+    elif k < 0.75:
+        tg = r.sample(names, 1)
+    else:
+        tg = r.sample(names, 2) if r.random() < 0.6 else ["bag", "person"]
+    # the bare noun too ("dog is beside 2", "bike's by the library")
+    return tg, {t: list(TARGET_WORDS[t]) + [TARGET_WORDS[t][0].removeprefix("the ")] * 2 for t in tg}
+
+
+@dataclass
+class Example:
+    sentence: str
+    targets: list[str]
+    answer: str
+    category: str
+
+    def to_dict(self) -> dict:
+        return {"sentence": self.sentence, "targets": self.targets, "answer": self.answer, "category": self.category}
+
+
+def fact(tg: str, rel: str, neg: bool, span: str) -> str:
+    return f"{tg} {'not ' if neg else ''}{rel} @ {span}"
+
+
+def span_of(surface: str) -> str:
+    return strip_article(" ".join(words(surface)))
+
+
+class Gen:
+    def __init__(self, seed: int):
+        self.r = random.Random(seed)
+
+    # one fact: (text, answer facts) -------------------------------------------------------------
+    def place(self, places: list[Place], unknown_p: float = 0.06) -> Place:
+        r = self.r
+        if r.random() < unknown_p:
+            u = r.choice(UNKNOWN_PLACES)
+            return Place(u, [u, u.removeprefix("the ")], "unknown")
+        named = [p for p in places if not p.name.startswith("building ")]
+        if named and r.random() < 0.45:
+            return r.choice(named)
+        return r.choice(places)
+
+    def relation(self, place: Place) -> tuple[str, str]:
+        r = self.r
+        if place.kind == "street" and r.random() < 0.7:
+            rel = r.choice(list(STREET_RELS))
+            return rel, r.choice(STREET_RELS[rel])
+        rel = r.choice(list(REL_PHRASES))
+        return rel, r.choice(REL_PHRASES[rel])
+
+    def clause(self, tgt: str, tsay: str, places, neg: bool, first: bool, pronoun: str = "it"):
+        """(text, facts) for one stated location."""
+        r = self.r
+        p = self.place(places)
+        surf = p.say(r)
+        sp = span_of(surf)
+        x = r.random()
+        if x < 0.06 and not neg:  # "between A and B": near both
+            q = self.place(places, 0.0)
+            s2 = q.say(r)
+            if span_of(s2) == sp:
+                return None
+            text = _pos_phrase(r, tsay, r.choice(("between", "in between", "somewhere between")), f"{surf} and {s2}", pronoun)
+            return text, [fact(tgt, "near", False, sp), fact(tgt, "near", False, span_of(s2))]
+        if x < 0.11:  # compass pair
+            word = r.choice(list(COMPASS_PAIRS))
+            ph = r.choice((f"{word} of", f"to the {word} of", f"{word} from", f"on the {word} side of"))
+            text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, surf, pronoun)
+            return text, [fact(tgt, rel, neg, sp) for rel in COMPASS_PAIRS[word]]
+        if x < 0.16:  # a distance
+            rel = r.choice(("north of", "south of", "east of", "west of", "behind", "in front of"))
+            d = r.choice(("about 20 m", "20 meters", "50m", "roughly 30 metres", "a few metres", "10 yards",
+                          "a block", "two blocks", "100 m", "about 15m", "5 metres"))
+            text = (_neg_phrase if neg else _pos_phrase)(r, tsay, f"{d} {rel}", surf, pronoun)
+            return text, [fact(tgt, rel, neg, sp)]
+        if x < 0.2 and not neg:  # "nowhere near X": not near
+            text = f"{tsay} is nowhere near {surf}" if r.random() < 0.5 else f"{pronoun}'s nowhere near {surf}"
+            return text, [fact(tgt, "near", True, sp)]
+        if x < 0.23 and not neg:  # "building 23 is clear": not inside it
+            text = r.choice(("{p} is clear", "{p} is empty", "negative, {p} is clear", "{p}: clear", "{p} checked, nothing",
+                             "{p} is clear, nothing there", "nothing in {p}", "{p} all clear", "checked {p}, empty",
+                             "{p} has been searched, no {t}")).format(p=surf, t=tsay.removeprefix("the "))
+            return text, [fact(tgt, "inside", True, sp)]
+        if x < 0.25 and not neg:  # "outside X": not inside X
+            text = _pos_phrase(r, tsay, r.choice(OUTSIDE), surf, pronoun) + r.choice(DETAILS_AFTER)
+            return text, [fact(tgt, "inside", True, sp)]
+        if x < 0.29:  # several places, one relation: "not near 3, 4 or 5"
+            qs = [self.place(places, 0.0) for _ in range(r.choice((2, 2, 3)))]
+            ss = [surf] + [q.say(r) for q in qs]
+            sps = [span_of(v) for v in ss]
+            if len(set(sps)) < len(sps):
+                return None
+            rel, ph = self.relation(p)
+            if rel == "far from":
+                rel, ph = "near", "near"
+            listed = ", ".join(ss[:-1]) + r.choice((" or ", " and ", ", ", " nor " if neg else " or "))+ ss[-1]
+            text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, listed, pronoun)
+            return text, [fact(tgt, rel, neg, v) for v in sps]
+        if x < 0.32 and not neg:  # "across mannerheimintie from kiasma"
+            st = self.place([q for q in places if q.kind == "street"] or places, 0.0)
+            if span_of(st.say(r)) != sp:
+                text = _pos_phrase(r, tsay, f"across {st.say(r)} from", surf, pronoun)
+                return text, [fact(tgt, "across from", False, sp)]
+        rel, ph = self.relation(p)
+        if neg and (rel == "far from" or ph == "not far from"):  # "not far from" is near, not a negation
+            rel, ph = "near", r.choice(("near", "close to"))
+        ph = (ph + " " + r.choice(FILLER_BEFORE)).strip() if r.random() < 0.3 and rel not in ("inside", "at") else ph
+        text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, surf, pronoun) + r.choice(DETAILS_AFTER)
+        return text, [fact(tgt, rel, neg, sp)]
+
+    # a whole line -----------------------------------------------------------------------------
+    def observation(self, places, targets, calls):
+        r = self.r
+        parts, facts = [], []
+        n = r.choices((1, 2, 3), (0.6, 0.32, 0.08))[0]
+        t0 = targets[0] if r.random() < 0.8 or len(targets) == 1 else targets[1]
+        for k in range(n):
+            tgt = t0 if (len(targets) == 1 or r.random() < 0.6) else r.choice(targets)
+            tsay = r.choice(calls[tgt]) if (k == 0 or tgt != t0 or r.random() < 0.3) else "it"
+            if tsay in ("him", "her"):
+                tsay = r.choice(calls[tgt][:3])
+            if tgt in ("person", "child"):
+                pron = r.choice(("he", "she", "they"))
+            else:  # "it" means the first target; another one is named
+                pron = "it" if tgt == targets[0] else (tsay if tsay != "it" else r.choice(calls[tgt]))
+            neg = r.random() < 0.35
+            if k > 0 and facts and r.random() < 0.3:
+                # a second fact about the place just named: "near 6 but not inside it"
+                last_span = facts[-1].rsplit(" @ ", 1)[1]
+                rel = r.choice(list(REL_PHRASES))
+                ph = r.choice(REL_PHRASES[rel][:3])
+                ref = r.choice(("it", "it", "it", "that one", "the same building", "the same place"))
+                prev_neg = " not " in f" {facts[-1].split(' @ ')[0]} "
+                neg = (not prev_neg) if r.random() < 0.7 else prev_neg
+                if r.random() < 0.6:  # the target unsaid: the one just spoken of
+                    text = f"not {ph} {ref}" if neg else f"{ph} {ref}"
+                    tgt = tg0_prefix(facts[-1], targets)
+                else:
+                    text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, ref, pron)
+                parts.append(text)
+                facts.append(fact(tgt, rel, neg, last_span))
+                continue
+            c = self.clause(tgt, tsay, places, neg, k == 0, pron)
+            if c is None:
+                c = self.clause(tgt, tsay, places, neg, k == 0, pron)
+            if c is None:
+                return None
+            parts.append(c[0])
+            facts += c[1]
+        if len(targets) > 1 and r.random() < 0.15:
+            # elliptic second target: "the backpack isn't behind 5, the bag is"
+            f0 = facts[0]
+            tg0 = tg0_prefix(f0, targets)
+            head = f0.split(" @ ")[0][len(tg0) + 1:]
+            neg0, rel0, sp0 = head.startswith("not "), head.removeprefix("not "), f0.rsplit(" @ ", 1)[1]
+            o = next(t for t in targets if t != tg0)
+            osay = r.choice(calls[o])
+            if neg0:
+                tail, oneg = r.choice((f"{osay} is", f"but {osay} is", f"{osay} is though")), False
+            elif r.random() < 0.5:
+                tail, oneg = r.choice((f"{osay} too", f"and {osay} as well", f"{osay} is too")), False
+            else:
+                tail, oneg = r.choice((f"but {osay} is not", f"{osay} isn't", f"but not {osay}")), True
+            return parts[0] + r.choice((", ", " ", "; ")) + tail, [f0, fact(o, rel0, oneg, sp0)]
+        text = parts[0]
+        for p_ in parts[1:]:
+            text += (r.choice(JOIN_CONTRAST) if " not " in f" {p_} " or "no " in p_ else r.choice(JOIN_POS)) + p_
+        return text, facts
+
+    def line(self):
+        r = self.r
+        places = make_places(r)
+        targets, calls = make_targets(r)
+        x = r.random()
+        if x < 0.2:  # the short plain lines people type most: "dog beside 2", "it's not inside tesco"
+            text, facts = self.short(places, targets, calls)
+            kind, cat = "observation", "short"
+        elif x < 0.28:
+            text, facts = self.crowd(places, targets, calls)
+            kind, cat = "observation", "crowd"
+            text = text + r.choice(CLOSERS)
+        elif x < 0.53:
+            o = self.observation(places, targets, calls)
+            if o is None:
+                return None
+            text, facts = o
+            text = r.choice(OPENERS) + text + r.choice(CLOSERS)
+            kind, cat = "observation", "observation"
+            if r.random() < 0.12:  # a correction inside the line
+                text, facts, cat = self.inline_correction(places, targets, calls)
+        elif x < 0.62:
+            text, facts, kind, cat = *self.question(places, targets, calls), "question", "question"
+        elif x < 0.72:
+            text, facts, kind, cat = *self.command(places, targets, calls), "command", "command"
+        elif x < 0.82:
+            text, facts, kind, cat = *self.other(places, targets, calls), "other", "other"
+        elif x < 0.9:
+            c = self.standalone_correction(places, targets, calls)
+            if c is None:
+                return None
+            (text, facts), kind, cat = c, "correction", "correction"
+        elif x < 0.95:
+            text, facts, kind, cat = *self.unknown_mix(places, targets, calls), "observation", "unknown"
+        else:
+            text, facts, kind, cat = *self.nothing(targets, calls), "observation", "empty"
+        if text is None:
+            return None
+        protect = set(w for f in facts for w in f.rsplit(" @ ", 1)[-1].split())
+        if r.random() < 0.35:
+            text = noisy(r, text, 0.12, protect)
+        if r.random() < 0.3:
+            text = text[0].upper() + text[1:] if text else text
+        if r.random() < 0.08:
+            text = text.upper()
+        answer = " | ".join([kind] + facts)
+        # every place must be a span of the sentence's words
+        from chatsearch.parse.spans import spans as _spans
+        sps = set(_spans(text))
+        if any(f.rsplit(" @ ", 1)[1] not in sps and f.rsplit(" @ ", 1)[1] != "same" for f in facts):
+            return None
+        return Example(text, targets, answer, cat)
+
+    def short(self, places, targets, calls):
+        """One fact in a few words, as typed in a hurry; any target of the scenario."""
+        r = self.r
+        tgt = r.choice(targets)
+        tsay = r.choice(calls[tgt])
+        pron = (r.choice(("he", "she", "they")) if tgt in ("person", "child") else "it") if tgt == targets[0] else tsay
+        p = self.place(places, 0.03)
+        sp = p.say(r)
+        rel, ph = self.relation(p)
+        neg = r.random() < 0.3
+        if neg and rel == "far from":
+            rel, ph = "near", "near"
+        if neg:
+            form = r.choice(("{t} is not {ph} {p}", "{t} isn't {ph} {p}", "{t}'s not {ph} {p}", "{pr} isn't {ph} {p}",
+                             "{pr}'s not {ph} {p}", "not {ph} {p}", "no {tb} {ph} {p}", "{t} not {ph} {p}",
+                             "{pr} is not {ph} {p}", "{tb} isnt {ph} {p}"))
+        else:
+            form = r.choice(("{t} is {ph} {p}", "{t}'s {ph} {p}", "{tb} {ph} {p}", "{pr}'s {ph} {p}", "{pr} is {ph} {p}",
+                             "{ph} {p}", "{t} {ph} {p}", "{tb} is {ph} {p}", "prob {ph} {p}", "{pr}s {ph} {p}",
+                             "{t} was {ph} {p}", "{t} is {ph} {p} i think", "{t} is right {ph} {p}",
+                             "{pr} is {ph} {p} now", "{t} is standing {ph} {p}", "{t} is sitting {ph} {p}"))
+        text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, p=sp)
+        return text, [fact(tgt, rel, neg, span_of(sp))]
+
+    def crowd(self, places, targets, calls):
+        """A crowd worker's description: "the red car is parked on lavaca street in front of the
+        sushi place, across from the bank" / "at the corner of 6th and colorado"."""
+        r = self.r
+        tgt = r.choice(targets)
+        tsay = r.choice(calls[tgt])
+        streets = [p for p in places if p.kind == "street"] or [Place(*english_street(r), "street")]
+        s1 = r.choice(streets)
+        parts, facts = [], []
+        shops = [p for p in places if p.kind == "shop"]
+        if shops and r.random() < 0.2:  # "at starbucks on guadalupe"
+            sh, st = r.choice(shops), s1.say(r)
+            ssay = sh.say(r)
+            lead = r.choice(("{t} is at", "{t}'s at", "{t} at", "{t} is by", "{t} was left at"))
+            rel = "by" if " by" in lead else "at"
+            text = lead.format(t=tsay) + f" {ssay} {r.choice(('on', 'on', 'off', 'down on'))} {st}"
+            return text, [fact(tgt, rel, False, span_of(ssay)), fact(tgt, "at", False, span_of(st))]
+        if r.random() < 0.35:
+            s2 = Place(*english_street(r), "street") if len(streets) < 2 else r.choice([x for x in streets if x is not s1])
+            a, b = s1.say(r), s2.say(r)
+            conj = r.choice((" and ", " & ", " and ", "/"))
+            corner = r.choice(("at the corner of", "on the corner of", "at the intersection of", "at", "near the corner of"))
+            rel = "near" if corner.startswith("near") else "at"
+            parts.append(f"{corner} {a}{conj}{b}")
+            facts.append(fact(tgt, rel, False, span_of(f"{a}{conj}{b}")))
+        else:
+            st = s1.say(r)
+            parts.append(f"{r.choice(('on', 'on', 'along', 'parked on', 'down', 'on the side of'))} {st}")
+            facts.append(fact(tgt, "next to" if parts[-1].startswith(("along", "on the side")) else "at", False, span_of(st)))
+        for _ in range(r.choice((0, 1, 1, 2))):
+            p = self.place(places, 0.08)
+            rel, ph = self.relation(p)
+            sp = p.say(r)
+            parts.append(f"{ph} {sp}")
+            facts.append(fact(tgt, rel, False, span_of(sp)))
+        lead = r.choice(("{t} is parked", "{t} is", "{t} is located", "{t} is sitting", "{t} can be found",
+                         "i think {t} is", "{t} is parked right", "{t} was left", "it's"))
+        text = lead.format(t=tsay) + " " + parts[0]
+        for p_ in parts[1:]:
+            text += r.choice((", ", " ", " and ", ", just ", " right "))
+            text += p_
+        return text, facts
+
+    def inline_correction(self, places, targets, calls):
+        r = self.r
+        tgt = targets[0]
+        tsay = r.choice(calls[tgt])
+        p, q = self.place(places, 0.0), self.place(places, 0.0)
+        sp, sq = p.say(r), q.say(r)
+        if span_of(sp) == span_of(sq):
+            q = Place("building 99", ["building 99"], "building")
+            sq = "building 99"
+        rel, ph = self.relation(p)
+        rel2, ph2 = self.relation(q)
+        fix = r.choice(("sorry, i mean", "no wait,", "sorry", "i mean", "correction:", "no, sorry,", "scratch that,",
+                        "er, make that", "actually", "oops,", "my bad,", "- no -", "um no", "i meant",
+                        f"wait, not {sp},", f"no, not {sp},", "wait no", "sorry, meant", "- sorry,"))
+        if r.random() < 0.5:  # the place changes
+            text = f"{tsay} is {ph} {sp}, {fix} {sq}"
+            facts = [fact(tgt, rel, False, span_of(sq))]
+        else:  # relation and place
+            text = f"{tsay} is {ph} {sp}, {fix} {ph2} {sq}"
+            facts = [fact(tgt, rel2, False, span_of(sq))]
+        return text, facts, "inline-correction"
+
+    def standalone_correction(self, places, targets, calls):
+        """A line that corrects the one before. "same" keeps the corrected fact's relation (or
+        place); a negated "same" fact names what was wrong ("taylor hall, not johnson")."""
+        r = self.r
+        tgt = r.choice(targets)
+        q, w = self.place(places, 0.0), self.place(places, 0.0)
+        sq, sw = q.say(r), w.say(r)
+        if span_of(sq) == span_of(sw):
+            return None
+        rel2, ph2 = self.relation(q)
+        relw, phw = self.relation(w)
+        lead = r.choice(("", "", "sorry, ", "um, no, ", "no wait, ", "correction: ", "my bad, ", "oops, ", "actually ",
+                         "correction correction, ", "previous msg wrong, ", "i mean ", "sorry i meant ", "no sorry ",
+                         "wait no ", "make that "))
+        who = "" if tgt == targets[0] or len(targets) == 1 else r.choice(calls[tgt]) + " "
+        k = r.random()
+        if k < 0.3:  # only the place
+            text = lead + r.choice(("{q}", "{q}, sorry", "{q} not the other one", "it's {q}", "{q}*", "*{q}",
+                                    "wrong building, it's {q}", "that should be {q}", "{w}? no, {q}")).format(q=sq, w=sw)
+            facts = [fact(tgt, "same", False, span_of(sq))]
+            if "{w}" in text or sw in text:
+                facts.append(fact(tgt, "same", True, span_of(sw)))
+            return (who + text).strip(), facts
+        if k < 0.5:  # the place, naming the wrong one
+            text = lead + r.choice(("{q}, not {w}", "not {w}, {q}", "{q} not {w}", "not {w}, i meant {q}",
+                                    "that's {q} not {w}", "{w} was wrong, it's {q}")).format(q=sq, w=sw)
+            return (who + text).strip(), [fact(tgt, "same", False, span_of(sq)), fact(tgt, "same", True, span_of(sw))]
+        if k < 0.7:  # only the relation
+            text = lead + r.choice(("{ph}", "i meant {ph}", "{ph}, not {phw}", "{ph} not {phw}", "meant {ph}",
+                                    "not {phw}, {ph}", "{ph} of it, sorry")).format(ph=ph2, phw=phw)
+            text = text.replace(" of of", " of").replace(" of it", " it") if text.endswith(" of it, sorry") else text
+            facts = [fact(tgt, rel2, False, "same")]
+            if "{phw}" in text or (" not " + phw) in f" {text}" or text.startswith(lead + "not " + phw):
+                if relw != rel2:
+                    facts.append(fact(tgt, relw, True, "same"))
+            return (who + text).strip(), facts
+        if k < 0.92:  # a whole new fact
+            text = lead + r.choice(("it's {ph} {q}", "{ph} {q}", "it is {ph} {q} actually", "{t} is {ph} {q}",
+                                    "scratch that, {ph} {q}", "ignore that, it's {ph} {q}")).format(
+                ph=ph2, q=sq, t=r.choice(calls[tgt]))
+            return text.strip(), [fact(tgt, rel2, False, span_of(sq))]
+        text = r.choice(("scratch that", "ignore that", "forget what i said", "disregard my last message",
+                         "never mind that", "cancel that last one", "sorry, ignore that", "delete that"))
+        return text, []
+
+    def question(self, places, targets, calls):
+        r = self.r
+        tgt = targets[0]
+        tsay = r.choice(calls[tgt])
+        p = self.place(places, 0.05)
+        sp = p.say(r)
+        rel, ph = self.relation(p)
+        k = r.random()
+        if k < 0.55:
+            text = r.choice(("is it {ph} {p}?", "is {t} {ph} {p}?", "did you check {ph} {p}?", "have you looked {ph} {p}",
+                             "could it be {ph} {p}?", "any chance it's {ph} {p}?", "did the camera see anything {ph} {p}?",
+                             "is there anything {ph} {p}", "did you search {ph} {p} already?", "what about {ph} {p}?",
+                             "was {t} {ph} {p}?", "isn't it {ph} {p}?", "is {t} not {ph} {p}?", "shall i check {ph} {p}?",
+                             "can you see {t} {ph} {p}?", "anything {ph} {p}?", "you checked {ph} {p}, right?",
+                             "did anyone look {ph} {p}", "are you {ph} {p}?", "are you near {p} yet?",
+                             "how far are you from {p}?", "is {ph} {p} clear?", "why aren't you going {ph} {p}?",
+                             "do you think it's {ph} {p}?", "should we look {ph} {p}?", "did anyone check {p}?",
+                             "is anyone {ph} {p}?", "{ph} {p}? or not?", "{p}?", "still {ph} {p}?",
+                             "is {t} still {ph} {p}?")).format(ph=ph, p=sp, t=tsay)
+            facts = [fact(tgt, rel, False, span_of(sp))] if "you" not in text.split()[:2] or "did you" in text or "have you" in text \
+                else []
+            if any(w in text for w in ("are you", "how far are you", "why aren't")):
+                facts = []
+            return text, facts
+        text = r.choice(("where are you?", "where is it?", "where do you think it is?", "any luck?", "any sign of {t}?",
+                         "what's the status?", "how long have you been searching?", "where are you going?",
+                         "what have you checked so far?", "did you find it?", "have you found {t} yet", "what did i tell you?",
+                         "which building are you at?", "what are you doing", "where should i look?", "is anyone there?",
+                         "how much longer?", "what's your position", "can you hear me?", "where did you last see it?",
+                         "what do the cameras show?", "seen anything?")).format(t=tsay)
+        return text, []
+
+    def command(self, places, targets, calls):
+        r = self.r
+        tgt = targets[0]
+        tsay = r.choice(calls[tgt])
+        p = self.place(places, 0.05)
+        sp = p.say(r)
+        rel, ph = self.relation(p)
+        if r.random() < 0.75:
+            text = r.choice(("go to {p}", "robot, go to {p}", "check {ph} {p}", "go check {ph} {p}", "search {ph} {p}",
+                             "head {ph} {p}", "can someone check {ph} {p}", "please look {ph} {p}", "look {ph} {p} first",
+                             "move to {p}", "drive to {p} now", "can you check {ph} {p}?", "try {ph} {p}",
+                             "search {ph} {p} for {t}", "go {ph} {p} and look for {t}", "robot check {ph} {p} pls",
+                             "sweep the area {ph} {p}", "send the robot {ph} {p}", "could you look {ph} {p}",
+                             "get over to {p}", "have a look {ph} {p}", "inspect {p}", "focus on {ph} {p}",
+                             "start {ph} {p}", "go around {p}")).format(ph=ph, p=sp, t=tsay)
+            return text, []
+        text = r.choice(("stop", "stop there", "come back", "hurry up", "keep looking", "wait", "hold on", "turn around",
+                         "go faster", "return to base", "resume the search", "pause", "keep going", "search everywhere",
+                         "start over", "look again", "continue"))
+        return text, []
+
+    def other(self, places, targets, calls):
+        r = self.r
+        p = self.place(places, 0.1)
+        sp = p.say(r)
+        rel, ph = self.relation(p)
+        k = r.random()
+        if k < 0.35:
+            who = r.choice(OTHERS)
+            if any(w in who for w in targets) or ("man" in who and "person" in targets):
+                who = "a guard"
+            verb = r.choice(("is", "is standing", "was", "is waiting", "just walked", "is sitting", "was seen", "is parked"))
+            text = f"{who} {verb} {ph} {sp}"
+        elif k < 0.6:
+            text = r.choice(("you're {ph} {p}", "you are {ph} {p} now", "you're right {ph} {p}", "you just passed {p}",
+                             "robot is {ph} {p}", "the robot's {ph} {p}", "i can see you {ph} {p}", "you are at {p}",
+                             "you're heading {ph} {p}", "i'm {ph} {p}", "we are {ph} {p}", "i am standing {ph} {p}",
+                             "my team is {ph} {p}", "i'm heading to {p}", "we're parked {ph} {p}", "ok going to {p} now",
+                             "10-4, checking {ph} {p} now", "on my way to {p}", "heading over to {p}",
+                             "i'll check {ph} {p}", "copy that, moving to {p}", "be advised, guard dog loose {ph} {p}",
+                             "there's a second guard posted {ph} {p}", "the robot is stuck {ph} {p}")).format(ph=ph, p=sp)
+        else:
+            text = r.choice(("ok", "thanks", "thank you", "copy that", "roger", "hello", "hi", "lol", "good job",
+                             "ok thanks", "great", "cool", "yes", "no idea", "hmm", "got it", "understood", "nice one",
+                             "i have no idea where it is", "the bag is black with a red strap", "the weather is bad",
+                             "please hurry", "this is taking forever", "my shift ends at 6", "ten four",
+                             "affirmative", "stand by", "sorry, wrong channel", "test test", "is this thing on",
+                             "the camera 4 feed is down", "i'm not sure where it went", "it's a big blue bag"))
+        return text, []
+
+    def unknown_mix(self, places, targets, calls):
+        r = self.r
+        tgt = targets[0]
+        tsay = r.choice(calls[tgt])
+        p = self.place(places, 0.0)
+        u = r.choice(UNKNOWN_PLACES)
+        rel, ph = self.relation(p)
+        rel2, ph2 = r.choice(list(REL_PHRASES.items()))
+        ph2 = r.choice(ph2[:4])
+        sp, su = p.say(r), u
+        if r.random() < 0.5:
+            text = f"{r.choice(HEDGES)}{tsay} is {ph} {sp}, {ph2} {su}"
+            facts = [fact(tgt, rel, False, span_of(sp)), fact(tgt, rel2, False, span_of(su))]
+        else:
+            text = f"{r.choice(HEDGES)}it's {ph2} {su} {r.choice(('and', ',', 'and also', 'kind of'))} {ph} {sp}"
+            facts = [fact(tgt, rel2, False, span_of(su)), fact(tgt, rel, False, span_of(sp))]
+        return text, facts
+
+    def nothing(self, targets, calls):
+        r = self.r
+        text = r.choice(("i can't see {t} anywhere", "no sign of {t} yet", "still looking", "{t} is somewhere around here",
+                         "it's not where i thought", "i lost sight of {t}", "{t} was here a minute ago",
+                         "{t} is gone", "nothing on camera 2", "i think it moved")).format(t=r.choice(calls[targets[0]]))
+        return text, []
+
+
+def tg0_prefix(f: str, targets) -> str:
+    return next((t for t in sorted(targets, key=len, reverse=True) if f.startswith(t + " ")), f.split(" ")[0])
+
+
+def generate(n: int, seed: int = 0) -> list[Example]:
+    g = Gen(seed)
+    out: list[Example] = []
+    while len(out) < n:
+        e = g.line()
+        if e is not None:
+            out.append(e)
+    return out
+
+
+def corpus_digest(n: int, seed: int = 0) -> str:
+    """A short hash of ``generate(n, seed)``: the shipped adapter's metadata records the digest of
+    the corpus it was trained on, so a change to the generator shows."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for e in generate(n, seed):
+        h.update(json.dumps(e.to_dict(), sort_keys=True, ensure_ascii=False).encode("utf-8"))
+    return h.hexdigest()[:12]

@@ -1,0 +1,290 @@
+"""From the words an operator used for a place to the landmark on the map.
+
+``resolve(phrase, landmarks)`` answers one of three ways:
+
+- ``Resolved(landmark)``: exactly one place fits ("the library" -> *city library*, "johnson hall"
+  -> *claudia taylor johnson hall*, "mannerheim" -> *mannerheimintie* when no other name starts
+  so, "bldg 12" / "#12" / "twelve" -> *building 12*, "6th and lavaca" -> *6th street & lavaca
+  street*);
+- ``Ambiguous(phrase, candidates)``: several fit equally well (the caller asks which one; it never
+  picks silently);
+- ``NotOnMap(phrase)``: nothing fits (the caller says so and keeps the sentence's other facts).
+
+Names are compared word by word after folding case, accents, punctuation and possessives
+("St. Mary's" = "st marys"), with street and place words taken as equal to their short forms
+(street / st, avenue / ave, saint / st) and Finnish place words glossed in English (talo =
+house, kirkko = church, katu = street ...), so "kiseleff house" finds *kiseleffin talo*. A
+phrase's own words are never rewritten into other words: only the comparison folds them.
+"""
+
+from __future__ import annotations
+
+import re
+import unicodedata
+from dataclasses import dataclass
+from functools import lru_cache
+
+from rapidfuzz import fuzz
+from rapidfuzz.distance import DamerauLevenshtein
+
+NUMBER_WORDS = {w: i for i, w in enumerate(
+    "zero one two three four five six seven eight nine ten eleven twelve thirteen fourteen fifteen sixteen "
+    "seventeen eighteen nineteen".split())}
+TENS = {"twenty": 20, "thirty": 30, "forty": 40, "fifty": 50, "sixty": 60, "seventy": 70, "eighty": 80, "ninety": 90}
+BUILDING_WORDS = {"building", "bldg", "blg", "bld", "bdg", "bldng", "b", "house", "block", "no", "number", "nr", "num",
+                  "structure", "the"}
+#: short forms people use for the same word
+FOLD = {"st": "street", "str": "street", "ave": "avenue", "av": "avenue", "rd": "road", "ln": "lane",
+        "blvd": "boulevard", "dr": "drive", "pl": "place", "ct": "court", "sq": "square", "hwy": "highway",
+        "saint": "st.", "mt": "mount", "ctr": "center", "centre": "center", "theatre": "theater", "apts": "apartments",
+        "apt": "apartments", "harbour": "harbor", "colour": "color", "univ": "university", "uni": "university",
+        "hosp": "hospital", "lib": "library", "intl": "international", "natl": "national", "cafe": "cafe",
+        "café": "cafe", "&": "and", "bldg": "building", "bld": "building", "blg": "building", "bldng": "building"}
+#: Finnish place words, so the English a visitor uses finds the Finnish name
+GLOSS = {"talo": "house", "kirkko": "church", "tuomiokirkko": "cathedral", "kappeli": "chapel", "pankki": "bank",
+         "katu": "street", "tie": "road", "kuja": "lane", "tori": "market", "aukio": "square", "asema": "station",
+         "rautatieasema": "railway station", "kirjasto": "library", "museo": "museum", "teatteri": "theater",
+         "sairaala": "hospital", "koulu": "school", "yliopisto": "university", "palatsi": "palace", "lasi": "glass",
+         "vanha": "old", "uusi": "new", "pieni": "small", "iso": "big", "suomen": "finland", "suomi": "finland",
+         "helsingin": "helsinki", "kansallis": "national", "kansallinen": "national", "kaupungin": "city",
+         "satama": "harbor", "silta": "bridge", "ranta": "shore", "linna": "castle", "kauppa": "market",
+         "hallitus": "government", "ministeriö": "ministry", "arkisto": "archive", "kasvi": "plant",
+         "ylioppilastalo": "student house", "ylioppilas": "student", "paloasema": "fire station", "palo": "fire",
+         "puisto": "park", "puistikko": "park", "piha": "yard", "kaari": "arc", "käytävä": "passage",
+         "tunneli": "tunnel", "hotelli": "hotel", "ravintola": "restaurant", "kahvila": "cafe", "kirja": "book",
+         "rauta": "iron", "hopea": "silver", "kulta": "gold", "kivi": "stone", "torni": "tower", "pyhän": "holy",
+         "kolminaisuuden": "trinity", "oikeus": "court", "korkein": "supreme", "hallinto": "administrative"}
+#: words that say what kind of place, not which one: alone they fit every place of that kind
+GENERIC = {"street", "avenue", "road", "lane", "boulevard", "drive", "way", "place", "court", "square", "highway",
+           "hall", "house", "tower", "building", "block", "center", "church", "chapel", "cathedral", "library",
+           "museum", "school", "hotel", "hospital", "station", "shop", "store", "cafe", "bar", "pub", "restaurant",
+           "bank", "park", "plaza", "market", "office", "garage", "mall", "theater", "academy", "college", "institute",
+           "clinic", "complex", "lodge", "pavilion", "annex", "terminal", "warehouse", "depot", "gym", "arena",
+           "apartments", "university", "palace", "bridge", "yard", "passage", "tunnel", "shore", "lab", "and", "of",
+           "courtyard", "lot", "parking", "lobby", "entrance", "steps", "grounds", "campus", "stadium", "field"}
+#: a phrase made only of these points back at a place already named
+REFERENCE = {"it", "there", "that", "this", "same", "one", "building", "place", "spot", "here", "them", "its",
+             "itself", "area", "that one", "bldg", "those", "these", "they", "where"}
+STOP = {"the", "a", "an", "of", "at", "in", "on", "to"}
+
+
+@dataclass(frozen=True)
+class Resolved:
+    landmark: str
+
+
+@dataclass(frozen=True)
+class Ambiguous:
+    phrase: str
+    candidates: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class NotOnMap:
+    phrase: str
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The phrase points back ("it", "there", "the same building")."""
+    phrase: str
+
+
+def fold(text: str) -> list[str]:
+    """Words for comparison: lower case, accents off, possessives and punctuation dropped, short
+    forms expanded ("St. Mary's" -> ["st.", "marys"]; "Lavaca St" -> ["lavaca", "street"])."""
+    t = unicodedata.normalize("NFKC", text).lower().replace("\u2019", "'")
+    t = re.sub(r"'s\b", "s", t).replace("'", "")
+    t = re.sub(r"\bst\.?\s+(?=[a-z])(?!(?:and|&)\b)", "st. ", t)  # "st mary" / "st. mary": saint
+    out = []
+    for w in re.findall(r"[\w&]+\.?", t):
+        w = w.rstrip(".") if w != "st." else w
+        w = FOLD.get(w, w)
+        out += w.split()
+    return [_deaccent(w) for w in out if w not in ("the", "a", "an")]
+
+
+def _deaccent(w: str) -> str:
+    return "".join(c for c in unicodedata.normalize("NFKD", w) if not unicodedata.combining(c))
+
+
+def split_compounds(words: list[str]) -> list[str]:
+    """Finnish compounds split at a place word ("tuomiokirkko" -> tuomio kirkko)."""
+    out = []
+    keys = sorted((_deaccent(k) for k in GLOSS), key=len, reverse=True)
+    for w in words:
+        k = next((k for k in keys if len(w) > len(k) + 2 and w.endswith(k)), None)
+        out += [w[: -len(k)], k] if k else [w]
+    return out
+
+
+def digits(words: list[str]) -> list[str]:
+    """Number words as digits ("seven eleven" -> 7 11), for comparison only."""
+    return [str(NUMBER_WORDS[w]) if w in NUMBER_WORDS else w for w in words]
+
+
+def gloss(words: list[str]) -> list[str]:
+    """Finnish place words in English, compounds split ("lasipalatsi" -> glass palace)."""
+    out = []
+    dg = {_deaccent(k): v for k, v in GLOSS.items()}
+    for w in words:
+        if w in dg:
+            out += dg[w].split()
+            continue
+        done = False
+        for k in sorted(dg, key=len, reverse=True):
+            if len(w) > len(k) + 2 and w.endswith(k):
+                head = w[: -len(k)]
+                out += (dg[head].split() if head in dg else [head]) + dg[k].split()
+                done = True
+                break
+        if not done:
+            out.append(w)
+    return out
+
+
+def building_number(words: list[str], raw: str) -> int | None:
+    """The number of "building 12", "bldg 12", "#12", "b12", "no. 12", "twelve", "one seven",
+    "the 12 building" (typos of "building" allowed); None otherwise."""
+    t = re.sub(r"'s\b|\u2019s\b", "", raw.lower()).replace("#", " ").replace("no.", "no ")
+    t = re.sub(r"\bb(\d+)\b", r"b \1", t)
+    ws = [w for w in re.findall(r"[a-z]+|\d+", t)]
+    if not ws:
+        return None
+    nums = [w for w in ws if w.isdigit()]
+    rest = [w for w in ws if not w.isdigit()]
+    if len(nums) == 1:
+        if all(w in BUILDING_WORDS or _typo_of_building(w) for w in rest):
+            return int(nums[0])
+        return None
+    if nums:
+        return None
+    # numbers written as words
+    if not all(w in NUMBER_WORDS or w in TENS or w in BUILDING_WORDS or _typo_of_building(w) for w in rest):
+        return None
+    vals = [w for w in rest if w in NUMBER_WORDS or w in TENS]
+    if not vals:
+        return None
+    if len(vals) == 1:
+        return NUMBER_WORDS.get(vals[0], TENS.get(vals[0]))
+    if len(vals) == 2 and vals[0] in TENS and vals[1] in NUMBER_WORDS and NUMBER_WORDS[vals[1]] < 10:
+        return TENS[vals[0]] + NUMBER_WORDS[vals[1]]
+    if all(v in NUMBER_WORDS and NUMBER_WORDS[v] < 10 for v in vals):  # "one seven" on the radio
+        return int("".join(str(NUMBER_WORDS[v]) for v in vals))
+    return None
+
+
+def _typo_of_building(w: str) -> bool:
+    return len(w) >= 5 and w != "buildings" and DamerauLevenshtein.normalized_similarity(w, "building") >= 0.7
+
+
+@lru_cache(maxsize=4096)
+def _name_forms(name: str) -> tuple[tuple[str, ...], ...]:
+    f = digits(fold(name))
+    return tuple(dict.fromkeys((tuple(f), tuple(split_compounds(f)), tuple(gloss(f)))))
+
+
+def _initials(name: str) -> str:
+    return "".join(w[0] for w in fold(name) if w and w[0].isalnum())
+
+
+def _word_fits(m: str, n: str) -> int:
+    """How well mention word ``m`` fits name word ``n``: 3 equal, 2 a clear stem or prefix
+    ("mannerheim" / "mannerheimintie", "unionink" / "unioninkatu"), 1 a typo, 0 not."""
+    if m == n:
+        return 3
+    if len(m) >= 4 and len(n) >= 4 and (n.startswith(m) or m.startswith(n)) and min(len(m), len(n)) >= 0.5 * max(len(m), len(n)) - 1:
+        return 2
+    if len(m) >= 4 and n.startswith(m):
+        return 2
+    if len(m) >= 6 and n.endswith(m):  # "esplanadi" in "pohjoisesplanadi"
+        return 2
+    if len(m) >= 4 and len(n) >= 4 and fuzz.ratio(m, n) >= 84:
+        return 1
+    return 0
+
+
+def _score(mw: list[str], name: str) -> float:
+    """0 when the mention does not fit the name, else higher for a closer fit."""
+    forms = _name_forms(name)
+    mw = digits(mw)
+    best = 0.0
+    core = [w for w in mw if w not in GENERIC]
+    if len(core) == 1 and 2 <= len(core[0]) <= 5 and core[0].isalpha() and len(fold(name)) >= 2 \
+            and _initials(name).startswith(core[0]) and len(core[0]) >= min(3, len(_initials(name))):
+        best = 60.0  # "wtc" (lobby) for world trade center helsinki
+    for nw in forms:
+        if not nw:
+            continue
+        if mw == list(nw):
+            return 100.0
+        distinct = [w for w in mw if w not in GENERIC]
+        fits = [max((_word_fits(w, n) for n in nw), default=0) for w in mw]
+        generic_ok = all(f > 0 for w, f in zip(mw, fits) if w in GENERIC)
+        if distinct:
+            df = [f for w, f in zip(mw, fits) if w not in GENERIC]
+            if all(f > 0 for f in df) and generic_ok:
+                covered = sum(1 for n in nw if any(_word_fits(w, n) for w in mw))
+                s = 50 + 10 * sum(df) / len(df) + 10 * covered / len(nw) + (5 if generic_ok and len(mw) > len(distinct) else 0)
+                best = max(best, s)
+            elif all(f > 0 for f in df):  # "kiasma building": a kind word the name does not have
+                best = max(best, 40 + 10 * sum(df) / len(df))
+        elif generic_ok and mw:  # "the library": only kind words, all in the name; its head word
+            # first ("the church" is holy trinity church rather than church lane)
+            best = max(best, 30.0 + 10 * len(mw) / len(nw) + (10 if _word_fits(mw[-1], nw[-1]) else 0))
+        whole = max(fuzz.ratio(" ".join(mw), " ".join(nw)), fuzz.ratio("".join(mw), "".join(nw)))
+        if whole >= 85:  # typos, or words run together / apart ("sanoma talo", "pikku dami")
+            best = max(best, whole - 20)
+    return best
+
+
+def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
+    """``Resolved``, ``Ambiguous``, ``NotOnMap`` or ``Reference`` for ``phrase`` (module doc)."""
+    raw = phrase.strip()
+    mw = fold(raw)
+    while len(mw) > 1 and mw[0] in ("not", "no"):  # "not target, costco": the name is after the "not"
+        mw = mw[1:]
+        raw = raw.split(None, 1)[1] if " " in raw else raw
+    if not mw:
+        return NotOnMap(raw)
+    lms = list(landmarks)
+    n = building_number(mw, raw)
+    if n is not None:
+        bid = f"building {n}"
+        return Resolved(bid) if bid in lms else NotOnMap(bid)
+    if all(w in REFERENCE for w in mw) or " ".join(mw) in REFERENCE:
+        return Reference(raw)
+    named = [x for x in lms if not re.fullmatch(r"building \d+", x)]
+    inter = _intersection(raw, mw, named)
+    if inter is not None:
+        return inter
+    scored = sorted(((s, x) for x in named if (s := _score(mw, x)) > 0), reverse=True)
+    if not scored:
+        return NotOnMap(raw)
+    top = scored[0][0]
+    tied = [x for s, x in scored if s >= top - 2.5]
+    if len(tied) == 1:
+        return Resolved(tied[0])
+    return Ambiguous(raw, tuple(tied))
+
+
+def _intersection(raw: str, mw: list[str], named: list[str]):
+    """"6th and lavaca", "6th & lavaca", "6th/lavaca": the corner of two streets, when the map
+    lists it (as "a & b")."""
+    corners = [x for x in named if " & " in x]
+    if not corners:
+        return None
+    parts = re.split(r"\s*(?:\band\b|&|/|\+)\s*", raw.lower())
+    cands = []
+    if len(parts) == 2 and all(parts):
+        pa, pb = fold(parts[0]), fold(parts[1])
+        for c in corners:
+            a, b = c.split(" & ", 1)
+            s = max(min(_score(pa, a), _score(pb, b)), min(_score(pa, b), _score(pb, a)))
+            if s > 0:
+                cands.append((s, c))
+    if not cands:
+        return None
+    cands.sort(reverse=True)
+    tied = [c for s, c in cands if s >= cands[0][0] - 2.5]
+    return Resolved(tied[0]) if len(tied) == 1 else Ambiguous(raw, tuple(tied))

@@ -1,0 +1,228 @@
+"""The tuned parser (the default): SmolLM2-135M-Instruct with the chatsearch LoRA adapter, on
+llama.cpp, decoding under a grammar built for each sentence.
+
+The model reads the scenario's targets and the sentence (``finetune.prompt_text``) and writes::
+
+    observation | bag not near @ building 4 | bag behind @ library
+
+-- what kind of utterance it is, then one fact per place: a target of the scenario, "not" when
+the sentence says the target is not there, one of the 14 relations (or "same" in a
+correction), and the place as the sentence words it. The grammar (``grammar_for``) allows only
+those: the five kinds, the scenario's targets, the relations, and runs of the sentence's own
+words for places, so the model can name nothing the operator did not type. The model decides
+everything the sentence means: the kind, polarity, relation, which target, which words are the
+place, what a reference points back to, what a correction replaces. ``resolve`` then finds the
+place on the map by name; a phrase that fits no place or several is reported, never guessed.
+
+``parse_utterance`` returns an ``Utterance``; ``parse`` (the ``Parser`` protocol) returns the
+observations to fuse and raises ``UnknownLandmark`` when a sentence's only places are not on
+the map.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from chatsearch.errors import ChatsearchError, UnknownLandmark
+from chatsearch.parse.base import ParseContext, check_length, register
+from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
+from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
+from chatsearch.parse.spans import spans
+from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance
+from chatsearch.vocab import RELATIONS, Observation
+
+SAME = "same"
+N_CTX = 1024  # tokens: a sentence of MAX_CHARS characters and its answer fit
+ADAPTER_FILE = "parser-lora.gguf"
+#: examples that show the untuned model the answer format (the ablation's "untuned" row; the
+#: tuned model reads no examples)
+FEW_SHOT = (("the bag is not near building 4", "bag", "observation | bag not near @ building 4"),
+            ("i think it's behind the library, north of 7", "bag", "observation | bag behind @ library | bag north of @ 7"),
+            ("is it inside 3?", "bag", "question | bag inside @ 3"),
+            ("robot, go to building 9", "bag", "command"),
+            ("a guard is standing by 2", "bag", "other"),
+            ("sorry, i meant 5", "bag", "correction | bag same @ 5"),
+            ("the person is across from kiasma but the bag isn't", "bag, person",
+             "observation | person across from @ kiasma | bag not across from @ kiasma"))
+
+
+def default_adapter() -> Path:
+    from chatsearch.paths import models_dir
+
+    return models_dir() / ADAPTER_FILE
+
+
+def _lit(s: str) -> str:
+    return json.dumps(s, ensure_ascii=False)
+
+
+def grammar_for(text: str, targets) -> str:
+    """The GBNF of one sentence's answer (module docstring)."""
+    if not targets or not all(isinstance(t, str) and t.strip() and t.isprintable() for t in targets):
+        raise ChatsearchError(f"targets {list(targets)!r}: give one or more names of printable characters")
+    places = [SAME] + spans(text)
+    rels = sorted(RELATIONS + (SAME,), key=len, reverse=True)
+    return "\n".join([
+        'root ::= " " kind ( " | " fact )*',
+        "kind ::= " + " | ".join(_lit(k) for k in KINDS),
+        'fact ::= target " " ( "not " )? relation " @ " place',
+        "target ::= " + " | ".join(_lit(t) for t in targets),
+        "relation ::= " + " | ".join(_lit(r) for r in rels),
+        "place ::= " + " | ".join(_lit(p) for p in places),
+    ])
+
+
+def read_answer(answer: str, targets) -> tuple[str, list[Fact]]:
+    """(kind, facts) of a model answer; a fact cut short by the token budget is dropped."""
+    parts = [p.strip() for p in answer.strip().split(" | ")]
+    kind = parts[0] if parts and parts[0] in KINDS else "other"
+    facts = []
+    for p in parts[1:]:
+        tg = next((t for t in sorted(targets, key=len, reverse=True) if p.startswith(t + " ")), None)
+        if tg is None or " @ " not in p:
+            continue
+        head, place = p[len(tg) + 1:].split(" @ ", 1)
+        neg = head.startswith("not ")
+        rel = head.removeprefix("not ")
+        if rel not in RELATIONS and rel != SAME or not place:
+            continue
+        facts.append(Fact(tg, rel, place, neg))
+    return kind, facts
+
+
+def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, raw: str = "") -> Utterance:
+    """Resolve each fact's place on the map and sort the facts into what is fused (observation),
+    what a correction changes, and what a question or command is about."""
+    u = Utterance(text=text, kind=kind, raw=raw, retract=kind == "correction" and not facts)
+    last: str | None = None
+    for f in facts:
+        if f.place == SAME:
+            lm = SAME
+        else:
+            res = resolve(f.place, ctx.landmarks)
+            if isinstance(res, Reference):
+                lm = last or ctx.last_landmark
+                if lm is None:
+                    u.unknown.append(f.place)
+                    continue
+            elif isinstance(res, Resolved):
+                lm = ctx.canonical(res.landmark)
+            elif isinstance(res, Ambiguous):
+                if not any(a.phrase == res.phrase for a in u.ambiguous):
+                    u.ambiguous.append(Ambiguity(res.phrase, tuple(ctx.canonical(c) for c in res.candidates),
+                                                 tuple(res.candidates)))
+                continue
+            else:
+                assert isinstance(res, NotOnMap)
+                if res.phrase not in u.unknown:
+                    u.unknown.append(res.phrase)
+                continue
+            last = lm
+        g = Fact(f.target, f.relation, lm, f.negated)
+        if kind == "correction":
+            u.corrections.append(g)
+        elif lm == SAME or f.relation == SAME:
+            continue
+        elif kind == "observation":
+            o = Observation(g.target, g.relation, lm, g.negated)
+            if o not in u.observations:
+                u.observations.append(o)
+        else:
+            u.about.append(Observation(g.target, g.relation, lm, g.negated))
+    return u
+
+
+class TunedParser:
+    """``parse_utterance(text, context)`` with the LoRA-tuned GGUF (module docstring).
+
+    ``adapter=None`` uses the shipped adapter; ``adapter=False`` runs the base model alone under
+    the same grammar (the "untuned" row of the ablation). ``n_threads`` are llama.cpp's threads:
+    one by default, which measured faster than two on idle cores (benchmarks/bench_parse.py).
+    """
+
+    name = "llm"
+
+    def __init__(self, model_path: str | Path | None = None, adapter: str | Path | None | bool = None,
+                 n_threads: int = 1, max_tokens: int = 96, few_shot: bool = False):
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # a busy machine: do not spin
+        from llama_cpp import Llama
+
+        self.model_path = str(resolve_gguf(model_path))
+        if adapter is None:
+            adapter = os.environ.get("CHATSEARCH_PARSER_ADAPTER") or default_adapter()
+        self.adapter = None if adapter is False else Path(adapter)
+        if self.adapter is not None and not self.adapter.is_file():
+            raise ModelNotFound(f"{self.adapter}: the parser's adapter is missing; reinstall chatsearch or "
+                                "train one with `chatsearch train --arch parser`")
+        try:
+            self.llm = Llama(model_path=self.model_path, lora_path=str(self.adapter) if self.adapter else None,
+                             n_ctx=N_CTX, n_batch=128, n_threads=n_threads, n_threads_batch=n_threads, seed=0,
+                             verbose=False)
+        except (ValueError, RuntimeError) as e:
+            raise ModelNotFound(f"{self.model_path}: llama.cpp cannot load it ({e}); is the file complete?") from None
+        self.max_tokens = max_tokens
+        self.calls = 0
+        self.prefix = ""
+        if few_shot:
+            from chatsearch.parse.finetune import prompt_text
+
+            self.prefix = "".join(prompt_text(t, tg.split(", ")) + " " + a + "\n\n" for t, tg, a in FEW_SHOT)
+
+    def raw(self, text: str, ctx: ParseContext) -> str:
+        from llama_cpp import LlamaGrammar
+
+        from chatsearch.parse.finetune import prompt_text
+
+        prompt = self.prefix + prompt_text(text, ctx.targets)
+        n = len(self.llm.tokenize(prompt.encode("utf-8"), add_bos=False))
+        if n + self.max_tokens > N_CTX:
+            from chatsearch.parse.base import InputTooLong
+
+            raise InputTooLong(f"that line is {n} tokens long; the parser reads at most {N_CTX - self.max_tokens} "
+                               "(one or two sentences at a time)")
+        g = LlamaGrammar.from_string(grammar_for(text, ctx.targets), verbose=False)
+        out = self.llm.create_completion(prompt, grammar=g, max_tokens=self.max_tokens,
+                                         temperature=0.0, seed=0)
+        self.calls += 1
+        text = out["choices"][0]["text"]
+        if out["choices"][0].get("finish_reason") == "length" and " | " in text:
+            text = text.rsplit(" | ", 1)[0]  # the token budget cut the last fact short: drop it
+        return text
+
+    def warm_up(self, ctx: ParseContext) -> None:
+        if ctx.landmarks and ctx.targets:
+            self.parse_utterance(f"the {ctx.targets[0]} is near {ctx.landmarks[0]}", ctx)
+
+    def parse_utterance(self, text: str, context: ParseContext) -> Utterance:
+        check_length(text)
+        if not text.strip() or not spans(text):
+            return Utterance(text=text, kind="other")
+        answer = self.raw(text, context)
+        kind, facts = read_answer(answer, context.targets)
+        return build_utterance(text, kind, facts, context, raw=answer)
+
+    def parse(self, text: str, context: ParseContext) -> list[Observation]:
+        return observations_or_raise(self.parse_utterance(text, context), context)
+
+
+def observations_or_raise(u: Utterance, ctx: ParseContext) -> list[Observation]:
+    """The ``Parser`` protocol's answer: what to fuse; ``UnknownLandmark`` when the sentence's
+    places are all off the map."""
+    obs = u.fusable()
+    if not obs and u.unknown:
+        from rapidfuzz import fuzz, process
+
+        close = process.extract(u.unknown[0], list(ctx.landmarks), scorer=fuzz.WRatio, limit=3)
+        raise UnknownLandmark(u.unknown[0], [c[0] for c in close])
+    return obs
+
+
+@register("llm")
+def _make(llm: str | None = None, model_path: str | None = None, n_threads: int = 1, adapter=None):
+    return TunedParser(model_path or llm, adapter=adapter, n_threads=n_threads)
+
+
+class AdapterError(ChatsearchError):
+    pass

@@ -1,0 +1,149 @@
+"""What one typed line is: its kind, what to fuse, and what could not be used.
+
+An ``Utterance`` is the parser's whole answer. Only ``observation`` s and ``correction`` s change
+the belief; a ``question``, ``command`` or ``other`` line (about the robot, other people,
+chit-chat) never does, and ``about`` keeps what it asked or ordered for the conversation.
+Places the line names that are not on the map (``unknown``) or that fit several places
+(``ambiguous``) are reported and left out; the line's other facts still count.
+
+A correction line changes the facts of the line before it (``apply_correction``): "sorry, I meant
+5" replaces the place of the last fact, "west, not east" its relation, "actually it's behind 11"
+the whole fact, "taylor hall, not johnson" the fact about *johnson hall*, "scratch that" drops
+them all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from chatsearch.vocab import Observation
+
+KINDS = ("observation", "question", "command", "correction", "other")
+POINTERS = {"it", "there", "that", "this", "that one", "here", "the same building", "same building", "the same place"}
+SAME = "same"
+
+
+@dataclass(frozen=True)
+class Fact:
+    """A fact as read: relation and place may be ``same`` in a correction."""
+    target: str
+    relation: str
+    place: str
+    negated: bool = False
+
+
+@dataclass(frozen=True)
+class Ambiguity:
+    phrase: str
+    candidates: tuple[str, ...]   # canonical ids
+    names: tuple[str, ...] = ()   # as the map names them
+
+    def question(self) -> str:
+        shown = self.names or self.candidates
+        return f"which one do you mean by {self.phrase!r}: " + ", ".join(shown[:-1]) + f" or {shown[-1]}?"
+
+
+@dataclass
+class Utterance:
+    text: str
+    kind: str = "observation"
+    observations: list[Observation] = field(default_factory=list)
+    unknown: list[str] = field(default_factory=list)
+    ambiguous: list[Ambiguity] = field(default_factory=list)
+    about: list[Observation] = field(default_factory=list)
+    corrections: list[Fact] = field(default_factory=list)
+    raw: str = ""
+    retract: bool = False  # a correction with no facts at all ("scratch that"): drop the line before
+
+    def fusable(self, previous: list[Observation] | None = None) -> list[Observation]:
+        """What to fuse: the observations; for a correction, the previous line's facts as
+        corrected (or the correction's own full facts when there is nothing before)."""
+        if self.kind == "observation":
+            return list(self.observations)
+        if self.kind == "correction":
+            if self.retract:
+                return []
+            if not self.corrections:  # its places could not be used: nothing changes
+                return list(previous or [])
+            return apply_correction(list(previous or []), self.corrections)
+        return []
+
+    def notes(self) -> list[str]:
+        """One line for each thing the operator should know was not used."""
+        out = []
+        if self.kind in ("question", "command"):
+            out.append(f"that is a {self.kind}, not a report: nothing fused")
+        elif self.kind == "other":
+            out.append("that is not about where the target is: nothing fused")
+        for u in self.unknown:
+            if u in POINTERS:
+                out.append(f"{u!r} points at no place named so far: ignored")
+            else:
+                out.append(f"{u!r} is not on the map: ignored")
+        for a in self.ambiguous:
+            out.append(a.question())
+        return out
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "observations": [o.to_dict() for o in self.observations],
+                "unknown": list(self.unknown),
+                "ambiguous": [{"phrase": a.phrase, "candidates": list(a.candidates)} for a in self.ambiguous],
+                "about": [o.to_dict() for o in self.about],
+                "corrections": [{"target": f.target, "relation": f.relation, "landmark": f.place,
+                                 "negated": f.negated} for f in self.corrections]}
+
+
+def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Observation]:
+    """``previous`` as ``corr`` corrects it (module docstring)."""
+    if not corr:
+        return []
+    out = list(previous)
+    wrong = [f for f in corr if f.negated and (f.relation == SAME or f.place == SAME)]
+    right = [f for f in corr if f not in wrong]
+
+    used: set[int] = set()  # facts already corrected by this correction
+
+    def pick(f: Fact) -> int | None:
+        """The index of the fact ``f`` corrects: the one named wrong, else the one with the same
+        place (a new relation), else the last about the same target, else the last; None when
+        a full fact finds nothing left to correct (it is added)."""
+        for w in wrong:
+            for i in range(len(out) - 1, -1, -1):
+                o = out[i]
+                if i not in used and o.target == w.target and (
+                        (w.relation == SAME and o.landmark == w.place) or (w.place == SAME and o.relation == w.relation)):
+                    return i
+        free = [i for i in range(len(out)) if i not in used]
+        if f.place != SAME and f.relation != SAME:
+            same_place = [i for i in free if out[i].landmark == f.place and out[i].target == f.target]
+            if same_place:
+                return same_place[-1]
+        mine = [i for i in free if out[i].target == f.target]
+        if mine:
+            return mine[-1]
+        if f.place != SAME and f.relation != SAME and used:
+            return None
+        return free[-1] if free else None
+
+    for f in right:
+        if f.relation == SAME and f.place == SAME:
+            continue
+        i = pick(f)
+        if i is None:  # nothing (left) to correct: a full fact stands on its own
+            if f.relation != SAME and f.place != SAME:
+                out.append(Observation(f.target, f.relation, f.place, f.negated))
+                used.add(len(out) - 1)
+            continue
+        used.add(i)
+        o = out[i]
+        if f.relation == SAME:
+            out[i] = Observation(o.target, o.relation, f.place, o.negated)
+        elif f.place == SAME:
+            out[i] = Observation(o.target, f.relation, o.landmark, o.negated)
+        else:
+            out[i] = Observation(f.target, f.relation, f.place, f.negated)
+    dedup: list[Observation] = []
+    for o in out:
+        if o not in dedup:
+            dedup.append(o)
+    return dedup

@@ -1,0 +1,101 @@
+"""The parser tables of docs/parsing.md: every parser on every parse set, measured now.
+
+    .venv/bin/python scripts/parse_tables.py [--sets NAME,...] [--parsers tuned,untuned,frontend,slots,rules]
+                                            [--json docs/parse/tables.json] [--details DIR]
+
+Prints Markdown tables (exact records, dangerous errors, kind accuracy, latency) and writes the
+summaries as JSON; ``--details DIR`` keeps every record's result per (set, parser).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
+SETS = {
+    "external-a": "parse_external_a.jsonl",
+    "external-c": "parse_external_c.jsonl",
+    "external-dev": "parse_external_dev.jsonl",
+    "dev": "parse_dev.jsonl",
+    "dev2": "parse_dev2.jsonl",
+    "dev3": "parse_dev3.jsonl",
+    "test": "parse_test.jsonl",
+    "heldout": "parse_heldout.jsonl",
+}
+
+
+def parser(name: str):
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from parser_ablation import SlotsOnly
+
+    from chatsearch.parse.llm import LlamaParser
+    from chatsearch.parse.rules import RuleParser
+    from chatsearch.parse.tuned import TunedParser
+
+    return {"tuned": TunedParser, "untuned": lambda: TunedParser(adapter=False, few_shot=True),
+            "frontend": LlamaParser, "slots": SlotsOnly, "rules": RuleParser}[name]()
+
+
+def main() -> None:
+    from rich.console import Console
+
+    from chatsearch.parse.evaluate import evaluate_parser, load_benchmark
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sets", default=",".join(SETS))
+    ap.add_argument("--parsers", default="tuned,untuned,frontend,slots,rules")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--details", default=None)
+    args = ap.parse_args()
+    con = Console(stderr=True)
+    out: dict = {"date": time.strftime("%Y-%m-%d"), "rows": {}}
+    sets = [s for s in args.sets.split(",") if s]
+    for pname in args.parsers.split(","):
+        p = parser(pname)
+        out["rows"][pname] = {}
+        for sname in sets:
+            recs = load_benchmark(DATA / SETS[sname])
+            if hasattr(p, "warm_up"):
+                p.warm_up(recs[0].context)
+            with con.status(f"{pname} on {sname}"):
+                rep = evaluate_parser(p, recs)
+            s = rep.summary(pname, getattr(p, "model_path", None))
+            out["rows"][pname][sname] = s
+            con.print(f"{pname:9s} {sname:13s} {s['accuracy']:.1%}  dangerous {s['dangerous']}")
+            if args.details:
+                d = Path(args.details)
+                d.mkdir(parents=True, exist_ok=True)
+                (d / f"{sname}.{pname}.jsonl").write_text(
+                    "".join(json.dumps(x, ensure_ascii=False) + "\n" for x in rep.details), encoding="utf-8")
+        del p
+    print("| parser | " + " | ".join(sets) + " |")
+    print("|---|" + "---|" * len(sets))
+    for pname, row in out["rows"].items():
+        cells = []
+        for sname in sets:
+            s = row[sname]
+            k = f", kind {s['kind_accuracy']:.0%}" if s["kind_accuracy"] is not None and pname in ("tuned", "untuned") else ""
+            cells.append(f"{s['accuracy']:.1%} ({s['dangerous']} dangerous{k})")
+        print(f"| {pname} | " + " | ".join(cells) + " |")
+    print()
+    print("| parser | set | median ms | p95 ms |")
+    print("|---|---|---|---|")
+    for pname, row in out["rows"].items():
+        for sname in sets:
+            lat = row[sname]["latency_ms"]
+            print(f"| {pname} | {sname} | {lat['median']:.0f} | {lat['p95']:.0f} |")
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()

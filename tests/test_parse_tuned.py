@@ -1,0 +1,240 @@
+"""The tuned parser: name resolution, corrections, the answer grammar, the training corpus, and
+the real model (SmolLM2-135M + the shipped LoRA adapter on llama.cpp) on sentences of each kind."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from chatsearch.parse.base import ParseContext
+from chatsearch.parse.corpus import generate
+from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
+from chatsearch.parse.spans import spans, words
+from chatsearch.parse.tuned import build_utterance, grammar_for, read_answer
+from chatsearch.parse.utterance import Fact, apply_correction
+from chatsearch.vocab import Observation
+
+NAMES = ["city library", "claudia taylor johnson hall", "taylor hall", "mannerheimintie", "mannerheiminaukio",
+         "st. mary's church", "7-eleven", "barley house", "lavaca street", "6th street", "6th street & lavaca street",
+         "kiseleffin talo", "lasipalatsi", "helsingin tuomiokirkko", "pyhän kolminaisuuden kirkko", "motel 6",
+         "world trade center helsinki", "pörssitalo"]
+LMS = tuple([f"building {k}" for k in range(1, 15)] + NAMES)
+#: a few points under the shipped adapter's measured accuracy on every fourth record
+#: (docs/parsing.md: 83.5 % on parse_external_dev.jsonl, 96.8 % on parse_dev.jsonl)
+FLOORS = {"parse_external_dev.jsonl": 0.7, "parse_dev.jsonl": 0.9}
+
+
+@pytest.mark.parametrize("phrase, landmark", [
+    ("library", "city library"), ("johnson hall", "claudia taylor johnson hall"), ("taylor hall", "taylor hall"),
+    ("mannerheimintie", "mannerheimintie"), ("st marys", "st. mary's church"), ("saint mary's", "st. mary's church"),
+    ("seven eleven", "7-eleven"), ("7-eleven", "7-eleven"), ("barley house", "barley house"), ("lavaca", "lavaca street"),
+    ("6th and lavaca", "6th street & lavaca street"), ("6th", "6th street"), ("kiseleff house", "kiseleffin talo"),
+    ("glass palace", "lasipalatsi"), ("motel 6", "motel 6"), ("wtc", "world trade center helsinki"),
+    ("porssitalo", "pörssitalo"), ("bldg 12", "building 12"), ("#5", "building 5"), ("b5", "building 5"),
+    ("buidling 11", "building 11"), ("building no 1", "building 1"), ("twelve", "building 12"),
+    ("one two", "building 12"), ("the 3 building", "building 3"),
+])
+def test_resolve_finds_the_place_people_mean(phrase, landmark):
+    assert resolve(phrase, LMS) == Resolved(landmark)
+
+
+def test_resolve_asks_rather_than_guess_and_says_what_is_not_there():
+    amb = resolve("mannerheim", LMS)
+    assert isinstance(amb, Ambiguous) and set(amb.candidates) == {"mannerheimintie", "mannerheiminaukio"}
+    assert isinstance(resolve("hall", LMS), Ambiguous)
+    assert isinstance(resolve("kirkko", LMS), Ambiguous)
+    assert resolve("the fence", LMS) == NotOnMap("the fence")
+    assert resolve("building 21", LMS) == NotOnMap("building 21")  # a number the map does not have
+    assert isinstance(resolve("it", LMS), Reference) and isinstance(resolve("the same building", LMS), Reference)
+
+
+def test_spans_are_the_sentences_own_words():
+    assert words("Near St. Mary's, by 7-Eleven!") == ["near", "st", "mary's", "by", "7-eleven"]
+    sp = spans("the bag is near the city library")
+    assert "city library" in sp and "bag is near" in sp and not any(s.startswith("the ") for s in sp)
+
+
+def test_read_answer_and_grammar():
+    kind, facts = read_answer(" observation | bag not near @ building 4 | red car behind @ library | bag behi",
+                              ("bag", "red car"))
+    assert kind == "observation"
+    assert facts == [Fact("bag", "near", "building 4", True), Fact("red car", "behind", "library", False)]
+    g = grammar_for("is it behind the library?", ("bag",))
+    assert '"question"' in g and '"behind the library"' not in g.split("place ::=")[0] and '"library"' in g
+    from llama_cpp import LlamaGrammar
+
+    LlamaGrammar.from_string(g, verbose=False)  # llama.cpp accepts it
+
+
+def test_utterances_fuse_only_observations_and_report_the_rest():
+    ctx = ParseContext(LMS, ("bag",))
+    u = build_utterance("", "observation", [Fact("bag", "north of", "14", False), Fact("bag", "near", "the fence", False),
+                                            Fact("bag", "at", "mannerheim", False)], ctx)
+    assert u.fusable() == [Observation("bag", "north of", "building 14")]
+    assert u.unknown == ["the fence"] and u.ambiguous[0].phrase == "mannerheim"
+    assert any("not on the map" in n for n in u.notes()) and any("which one" in n for n in u.notes())
+    q = build_utterance("", "question", [Fact("bag", "behind", "2", False)], ctx)
+    assert q.fusable() == [] and q.about == [Observation("bag", "behind", "building 2")]
+    ref = build_utterance("", "observation", [Fact("bag", "near", "6", False), Fact("bag", "inside", "it", True)], ctx)
+    assert ref.fusable() == [Observation("bag", "near", "building 6"), Observation("bag", "inside", "building 6", True)]
+
+
+def test_corrections_replace_what_they_correct():
+    prev = [Observation("bag", "in front of", "johnson hall"), Observation("bag", "near", "building 7")]
+    taylor = [Fact("bag", "same", "taylor hall"), Fact("bag", "same", "johnson hall", True)]
+    assert apply_correction(prev, taylor) == [Observation("bag", "in front of", "taylor hall"), prev[1]]
+    assert apply_correction(prev, [Fact("bag", "same", "building 5")]) == [prev[0], Observation("bag", "near", "building 5")]
+    east = [Observation("bag", "east of", "building 9")]
+    assert apply_correction(east, [Fact("bag", "west of", "same"), Fact("bag", "east of", "same", True)]) == \
+        [Observation("bag", "west of", "building 9")]
+    two = [Observation("red car", "at", "pine street"), Observation("blue car", "behind", "bank")]
+    assert apply_correction(two, [Fact("blue car", "in front of", "bank")]) == \
+        [two[0], Observation("blue car", "in front of", "bank")]
+    assert apply_correction(prev, []) == []  # "scratch that"
+    assert apply_correction([], [Fact("bag", "behind", "building 2")]) == [Observation("bag", "behind", "building 2")]
+
+
+def test_corpus_answers_name_only_the_sentences_words():
+    ex = generate(600, seed=3)
+    assert generate(5, seed=3)[0] == ex[0]  # seeded
+    cats = {e.category for e in ex}
+    assert {"observation", "question", "command", "other", "correction", "inline-correction", "unknown", "crowd"} <= cats
+    for e in ex:
+        kind, facts = read_answer(" " + e.answer, e.targets)
+        assert kind == e.answer.split(" | ")[0]
+        assert len(facts) == e.answer.count(" | "), e
+        sp = set(spans(e.sentence)) | {"same"}
+        assert all(f.place in sp for f in facts), e
+        if kind in ("command", "other"):
+            assert not facts
+
+
+# --- the real model ----------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def tuned():
+    from chatsearch.parse.tuned import TunedParser
+
+    return TunedParser()
+
+
+@pytest.mark.parametrize("sentence, kind, fused", [
+    ("the bag's not in front of building 5", "observation", ["bag is not in front of building 5"]),
+    ("I think it's behind the library", "observation", ["bag is behind city library"]),
+    ("is it behind 2?", "question", []),
+    ("robot, go to building 9", "command", []),
+    ("a guard is standing near 7", "other", []),
+    ("no sign of the bag anywhere near barley house", "observation", ["bag is not near barley house"]),
+])
+def test_tuned_parser_on_each_kind(tuned, sentence, kind, fused):
+    u = tuned.parse_utterance(sentence, ParseContext(LMS, ("bag",)))
+    assert u.kind == kind and [str(o) for o in u.fusable()] == fused, u.raw
+
+
+def test_tuned_parser_keeps_what_it_can_use(tuned):
+    u = tuned.parse_utterance("It's north of 14, near the fence", ParseContext(LMS, ("bag",)))
+    assert u.fusable() == [Observation("bag", "north of", "building 14")] and u.unknown, u.raw
+
+
+def test_tuned_parser_corrections_and_two_targets(tuned):
+    ctx = ParseContext(LMS, ("bag",))
+    u = tuned.parse_utterance("sorry, I meant 5", ctx)
+    assert u.kind == "correction", u.raw
+    assert u.fusable([Observation("bag", "near", "building 4")]) == [Observation("bag", "near", "building 5")]
+    ctx2 = ParseContext(LMS, ("red car", "blue car"))
+    u = tuned.parse_utterance("the red car is on lavaca street while the blue one is behind taylor hall", ctx2)
+    assert set(map(str, u.fusable())) == {"red car is at lavaca street", "blue car is behind taylor hall"}, u.raw
+
+
+def test_cli_parse_with_landmarks_and_details(tmp_path, capsys):
+    from chatsearch.cli import main
+
+    assert main(["parse", "--json", "--landmarks", "building 1,building 2,city library", "is it behind the library?"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["kind"] == "question" and out["observations"] == []
+    f = tmp_path / "b.jsonl"
+    f.write_text("".join(json.dumps({"id": f"r{k}", "sentence": s, "targets": ["bag"], "landmarks": ["building 1",
+                                                                                                  "city library"],
+                                     "kind": kd, "expected": e}) + "\n" for k, (s, kd, e) in enumerate([
+        ("bag near the library", "observation", [{"target": "bag", "relation": "near", "landmark": "city library",
+                                                  "negated": False}]),
+        ("did you check building 1?", "question", [])])))
+    det = tmp_path / "d.jsonl"
+    assert main(["parse-eval", str(f), "--json", "--details", str(det)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    rows = [json.loads(x) for x in det.read_text().splitlines()]
+    assert len(rows) == 2 and {"ok", "kind", "raw", "dangerous"} <= set(rows[0])
+    assert s["accuracy"] == sum(r["ok"] for r in rows) / 2 and s["dangerous"] == sum(bool(r["dangerous"]) for r in rows)
+
+
+def test_cli_landmarks_bad_input_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "x.json"
+    bad.write_text("{not json")
+    for arg in (str(bad), str(tmp_path / "missing.json"), ","):
+        r = subprocess.run([sys.executable, "-m", "chatsearch", "parse", "--parser", "rules", "--landmarks", arg, "hi"],
+                           capture_output=True, text=True)
+        assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_accuracy_floors_on_the_development_sets(tuned):
+    """Floors a few points under the shipped adapter's measured accuracy (docs/parsing.md): a
+    worse adapter, resolver or grammar fails here."""
+    from pathlib import Path
+
+    from chatsearch.parse.evaluate import evaluate_parser, load_benchmark
+
+    data = Path(__file__).parent / "data"
+    for name, floor in FLOORS.items():
+        recs = load_benchmark(data / name)
+        rep = evaluate_parser(tuned, recs[::4])  # every fourth record: the suite stays quick
+        assert rep.correct / rep.n >= floor, (name, rep.correct / rep.n, rep.failures[:5])
+
+
+def test_a_correction_it_cannot_use_leaves_the_line_before_standing():
+    ctx = ParseContext(LMS, ("bag",))
+    prev = [Observation("bag", "near", "building 3")]
+    u = build_utterance("sorry, I meant 99", "correction", [Fact("bag", "same", "building 99")], ctx)
+    assert u.unknown == ["building 99"] and not u.retract and u.fusable(prev) == prev
+    gone = build_utterance("scratch that", "correction", [], ctx)
+    assert gone.retract and gone.fusable(prev) == []
+    two = [Observation("person", "near", "building 3"), Observation("bag", "near", "building 3")]
+    assert apply_correction(two, [Fact("person", "same", "building 4"), Fact("person", "same", "building 3", True)]) \
+        == [Observation("person", "near", "building 4"), two[1]]
+    assert apply_correction([Observation("bag", "near", "building 4")],
+                            [Fact("bag", "behind", "building 11"), Fact("bag", "north of", "building 3")]) == \
+        [Observation("bag", "behind", "building 11"), Observation("bag", "north of", "building 3")]
+
+
+def test_judge_counts_what_a_line_itself_adds():
+    from chatsearch.parse.evaluate import Record, judge
+    from chatsearch.parse.utterance import Utterance
+
+    ctx = ParseContext(LMS, ("bag",))
+    near3, not3 = Observation("bag", "near", "building 3"), Observation("bag", "near", "building 3", True)
+    obs = Record("r", "", ctx, [near3], None, "observation")
+    assert judge(obs, Utterance(""), [not3, near3])[1]  # both polarities fused: the flip is counted
+    assert judge(obs, Utterance(""), [near3, near3]) == (True, [])  # facts are a set
+    q = Record("q", "", ctx, [near3], None, "question", previous="the bag is near 3")
+    assert judge(q, Utterance("", kind="question"), [near3], [near3]) == (True, [])
+    assert judge(Record("q2", "", ctx, [], None, "question"), Utterance("", kind="question"), [near3])[1]
+    err = Record("e", "", ctx, None, "unknown_landmark")
+    assert judge(err, Utterance("", unknown=["fence"]), [])[0] and not judge(err, Utterance("", unknown=["x"]), [near3])[0]
+
+
+def test_resolve_numbers_before_pointers():
+    assert resolve("building one", LMS) == Resolved("building 1")
+    assert isinstance(resolve("those", LMS), Reference) and isinstance(resolve("that one", LMS), Reference)
+    assert resolve("the two buildings", LMS) != Resolved("building 2")
+
+
+def test_the_shipped_adapter_was_trained_on_this_corpus():
+    """`chatsearch train --arch parser` regenerates the corpus the shipped adapter saw."""
+    from chatsearch.parse.corpus import corpus_digest
+    from chatsearch.paths import models_dir
+
+    meta = json.loads((models_dir() / "parser-lora.json").read_text())
+    assert corpus_digest(meta["examples"], meta["seed"]) == meta["corpus_digest"]
