@@ -222,7 +222,3 @@ def observations_or_raise(u: Utterance, ctx: ParseContext) -> list[Observation]:
 @register("llm")
 def _make(llm: str | None = None, model_path: str | None = None, n_threads: int = 1, adapter=None):
     return TunedParser(model_path or llm, adapter=adapter, n_threads=n_threads)
-
-
-class AdapterError(ChatsearchError):
-    pass
