@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.stamps
 
-.PHONY: install run test bench clean-venv
+.PHONY: install run test test-fast bench clean-venv
 
 install: $(STAMP)/project
 
@@ -35,8 +35,13 @@ $(STAMP)/project: $(STAMP)/llama $(STAMP)/torch $(STAMP)/gguf pyproject.toml
 run: install
 	$(BIN)/chatsearch demo
 
+# every test, including the wheel installed into a clean venv (tests/test_wheel.py)
 test: install
 	$(BIN)/python -m pytest -q
+
+# the fast tier: no LLM, no torch model, no Ray, nothing slow (under a minute)
+test-fast: install
+	$(BIN)/python -m pytest -q -m "not slow and not llm and not torch and not ray"
 
 bench: install
 	$(BIN)/python benchmarks/bench_world.py

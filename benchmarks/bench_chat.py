@@ -15,10 +15,10 @@ import time
 import numpy as np
 from rich.console import Console
 
-from chatsearch.cli import _default_grounder
+from chatsearch.agent.parts import make_grounder
 from chatsearch.parse.base import get_parser
 from chatsearch.sim.scenario import random_scenario
-from chatsearch.sim.session import SearchSession
+from chatsearch.agent.session import SearchSession
 from chatsearch.ui.chat import ChatLoop
 from chatsearch.world.regions import DEFAULT_MAP
 
@@ -32,7 +32,7 @@ def main() -> None:
     ap.add_argument("--width", type=int, default=140)
     ap.add_argument("--parser", default="llm", help="llm (the default parser) or rules")
     args = ap.parse_args()
-    parser, grounder = get_parser(args.parser), _default_grounder(None)
+    parser, grounder = get_parser(args.parser), make_grounder(None)[0]
     session = SearchSession(random_scenario(DEFAULT_MAP, 0), parser, grounder, seed=0)
     out = io.StringIO()
     con = Console(file=out, width=args.width, force_terminal=True, color_system="truecolor")

@@ -1,16 +1,31 @@
-"""Where shipped models and the on-disk data cache live."""
+"""Where shipped assets, training runs and the on-disk data cache live.
+
+Shipped assets (weights, fitted parameters, prompts, grammars) are package resources under
+``chatsearch/assets``; they are found the same way from a wheel and from a source checkout.
+"""
 
 from __future__ import annotations
 
 import os
+from importlib.resources import files
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+
+def asset(*parts: str) -> Path:
+    """A shipped file, e.g. ``asset("prompts", "parse.txt")``."""
+    return Path(str(files("chatsearch").joinpath("assets", *parts)))
 
 
 def models_dir() -> Path:
-    """Shipped weights: ``$CHATSEARCH_MODELS`` or the repository's ``models/``."""
-    return Path(os.environ.get("CHATSEARCH_MODELS", ROOT / "models"))
+    """Shipped weights and parameters: ``$CHATSEARCH_MODELS`` or the package's ``assets/models``."""
+    env = os.environ.get("CHATSEARCH_MODELS")
+    return Path(env) if env else asset("models")
+
+
+def runs_dir() -> Path:
+    """Where ``chatsearch train`` writes unless told to replace the shipped weights:
+    ``$CHATSEARCH_RUNS`` or ``./runs``."""
+    return Path(os.environ.get("CHATSEARCH_RUNS", "runs"))
 
 
 def cache_dir() -> Path:

@@ -27,7 +27,7 @@ RELATIONS: tuple[str, ...] = (
 )
 
 #: Phrase -> (canonical relation, negated). Canonical names map to themselves, un-negated.
-#: "outside X" is "inside X" negated; "not far from" is "near" (DESIGN.md, Vocabulary).
+#: "outside X" is "inside X" negated; "not far from" is "near" (docs/architecture.md, vocabulary).
 SYNONYMS: dict[str, tuple[str, bool]] = {
     **{r: (r, False) for r in RELATIONS},
     "close to": ("near", False),

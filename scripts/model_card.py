@@ -1,6 +1,6 @@
 """Print the facts of a shipped weights file (from its own metadata) as Markdown, for the model card.
 
-    .venv/bin/python scripts/model_card.py models/fplgn.safetensors
+    .venv/bin/python scripts/model_card.py chatsearch/assets/models/fplgn.safetensors
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from chatsearch.errors import ChatsearchError
 from chatsearch.ground.base import get_grounder
-from chatsearch.ground.crowd import CrowdOracle
+from chatsearch.lab.crowd import CrowdOracle
 from chatsearch.ui.figures import grid_panel_png
 from chatsearch.vocab import Observation
 from chatsearch.world.regions import load_region

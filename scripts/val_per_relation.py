@@ -12,9 +12,9 @@ import argparse
 import numpy as np
 import torch
 
-from chatsearch.ground.data import DataConfig, build_data
+from chatsearch.lab.data import DataConfig, build_data
 from chatsearch.ground.fplgn import load_weights
-from chatsearch.ground.train import TrainConfig, collate, stage_data
+from chatsearch.lab.train import TrainConfig, collate, stage_data
 from chatsearch.vocab import RELATIONS
 
 

@@ -1,7 +1,9 @@
-"""Shared fixtures: ASCII worlds reused by rule, simulator and rendering tests."""
+"""Shared fixtures: ASCII worlds reused by rule, simulator and rendering tests, and a cache and
+runs directory of the test session's own (nothing a test writes lands in the user's cache)."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -28,6 +30,23 @@ C C . . . D D .
 C C C C . D D .
 C C C C . . . .
 """
+
+
+@pytest.fixture(scope="session", autouse=True)
+def isolated_cache(tmp_path_factory):
+    """``$CHATSEARCH_CACHE`` and ``$CHATSEARCH_RUNS`` point into the test session's temporary
+    directory (subprocesses inherit them): the chat history, session logs, generated data and
+    experiment results of the tests never touch ``~/.cache/chatsearch``."""
+    root = tmp_path_factory.mktemp("chatsearch-home")
+    saved = {k: os.environ.get(k) for k in ("CHATSEARCH_CACHE", "CHATSEARCH_RUNS")}
+    os.environ["CHATSEARCH_CACHE"] = str(root / "cache")
+    os.environ["CHATSEARCH_RUNS"] = str(root / "runs")
+    yield root
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 @pytest.fixture

@@ -19,11 +19,10 @@ from chatsearch.cli import main
 from chatsearch.ground.expert import ExpertGrounder
 from chatsearch.parse.rules import RuleParser
 from chatsearch.sim.scenario import random_scenario
-from chatsearch.sim.session import LogError, SearchSession, SessionLog, read_log
+from chatsearch.agent.session import LogError, SearchSession, SessionLog, read_log
 from chatsearch.ui.chat import ChatLoop
 from chatsearch.world.regions import DEFAULT_MAP
 
-from conftest import ROOT
 
 SEED = 0  # on the default map a camera sees the bag in this scenario
 
@@ -146,6 +145,7 @@ def test_corrupt_log_names_the_line(parts, tmp_path):
         read_log(path)
 
 
+@pytest.mark.llm
 def test_cli_resume_into_another_log_keeps_the_history(tmp_path, capsys):
     first, second = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
     script = tmp_path / "s.txt"
@@ -168,6 +168,7 @@ def _parts_cached(cache={}):
     return cache["p"]
 
 
+@pytest.mark.llm
 def test_cli_bad_logs_exit_2(tmp_path, capsys):
     bad = tmp_path / "bad.jsonl"
     bad.write_text('{"type": "session"}\n')
@@ -187,6 +188,8 @@ def test_cli_bad_logs_exit_2(tmp_path, capsys):
         assert len(err) == 1 and err[0].startswith("chatsearch: --"), err
 
 
+@pytest.mark.llm
+@pytest.mark.torch
 def test_cli_script_with_default_grounder(tmp_path, capsys):
     script = tmp_path / "dialogue.txt"
     script.write_text("the bag is near building 3\n/step 2\n/quit\nthe bag is near building 4\n")
@@ -195,9 +198,11 @@ def test_cli_script_with_default_grounder(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "understood: target bag, relation 'near', landmark building 3" in out
     header, recs = read_log(log)
-    assert header["grounder"] in ("fplgn", "expert") and [r["type"] for r in recs].count("sentence") == 1
+    # FP-LGN's weights ship with the package, so the default grounder is FP-LGN, not the fall back
+    assert header["grounder"] == "fplgn" and [r["type"] for r in recs].count("sentence") == 1
 
 
+@pytest.mark.llm
 def test_demo_runs_end_to_end(capsys):
     assert main(["demo", "--grounder", "expert", "--max-steps", "300"]) == 0
     out = capsys.readouterr().out
@@ -219,6 +224,8 @@ def _read_until(fd, needle: bytes, timeout: float = 60.0) -> bytes:
     return buf
 
 
+@pytest.mark.llm
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a POSIX pseudo-terminal")
 def test_real_chat_in_a_pseudo_terminal(tmp_path):
     import pty
@@ -226,7 +233,7 @@ def test_real_chat_in_a_pseudo_terminal(tmp_path):
     log = tmp_path / "pty.jsonl"
     master, slave = pty.openpty()
     env = {**os.environ, "TERM": "xterm-256color", "COLUMNS": "120", "LINES": "60", "PROMPT_TOOLKIT_NO_CPR": "1"}
-    proc = subprocess.Popen([str(ROOT / ".venv/bin/chatsearch"), "chat", "--grounder", "expert", "--steps", "3",
+    proc = subprocess.Popen([sys.executable, "-m", "chatsearch", "chat", "--grounder", "expert", "--steps", "3",
                              "--log", str(log)], stdin=slave, stdout=slave, stderr=slave, env=env, close_fds=True)
     os.close(slave)
     try:
@@ -295,6 +302,7 @@ def tuned_parts():
     return TunedParser(), ExpertGrounder.load()
 
 
+@pytest.mark.llm
 def test_questions_commands_and_remarks_are_never_fused(tuned_parts):
     s = new_session(tuned_parts)
     before = s.belief.posterior.copy()
@@ -304,6 +312,7 @@ def test_questions_commands_and_remarks_are_never_fused(tuned_parts):
     assert np.array_equal(s.belief.posterior, before) and not s.sentences
 
 
+@pytest.mark.llm
 def test_a_correction_replaces_the_sentence_it_corrects(tuned_parts, tmp_path):
     log = tmp_path / "c.jsonl"
     sl = SessionLog(log)
@@ -322,6 +331,7 @@ def test_a_correction_replaces_the_sentence_it_corrects(tuned_parts, tmp_path):
     assert gone.fused and not again.sentences
 
 
+@pytest.mark.llm
 def test_an_unknown_place_does_not_discard_the_rest(tuned_parts):
     s = new_session(tuned_parts)
     res = s.say("it's north of building 14, near the fence")

@@ -28,6 +28,7 @@ def test_resolve_gguf_errors(tmp_path, monkeypatch):
         resolve_gguf()
 
 
+@pytest.mark.llm
 def test_llama_cpp_decodes_under_a_grammar():
     from llama_cpp import Llama, LlamaGrammar
 
@@ -37,6 +38,7 @@ def test_llama_cpp_decodes_under_a_grammar():
     assert out["choices"][0]["text"].strip() in {"yes", "no"}
 
 
+@pytest.mark.torch
 def test_torchvision_fpn_and_roi_align_on_a_real_map():
     import torch
     from torchvision.ops import FeaturePyramidNetwork, roi_align

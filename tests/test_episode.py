@@ -66,7 +66,8 @@ def test_experiment_runs_caches_and_resumes(tmp_path):
     assert len(results) == 2 and len(list(tmp_path.glob("scenario-*.json"))) == 2
     s = summarize(cfg, results)
     assert set(s["modes"]) == {"robot-only", "uninformed"} and s["step_limit"] == 400
-    assert all(0 <= v["success_rate"] <= 1 for v in s["modes"].values())
+    for mode, v in s["modes"].items():  # the rate is the share of scenarios found within the limit
+        assert v["success_rate"] == sum(bool(r[mode]["found"]) for r in results) / len(results)
     again = list(run_experiment(cfg, root=tmp_path))
     assert all(e.get("cached") for e in again if e["event"] == "scenario")
     assert again[-1]["results"] == results
@@ -100,6 +101,8 @@ def test_experiment_cli(tmp_path, monkeypatch, capsys):
     assert "at least 1 scenario" in capsys.readouterr().err
 
 
+@pytest.mark.ray
+@pytest.mark.slow
 def test_experiment_on_a_local_ray_instance(tmp_path):
     """--ray: the same scenarios as Ray tasks give the same results as in-process."""
     pytest.importorskip("ray", reason="Ray is part of the test install (pip install -e .[test,ray])")
@@ -112,6 +115,8 @@ def test_experiment_on_a_local_ray_instance(tmp_path):
     assert on_ray == here and len(list((tmp_path / "ray").glob("scenario-*.json"))) == 2
 
 
+@pytest.mark.ray
+@pytest.mark.slow
 def test_experiment_ray_bad_address(tmp_path):
     pytest.importorskip("ray")
     from chatsearch.errors import ChatsearchError

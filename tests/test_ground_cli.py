@@ -6,6 +6,8 @@ import pytest
 
 from chatsearch.cli import main
 
+pytestmark = [pytest.mark.slow, pytest.mark.torch]
+
 
 @pytest.fixture(scope="module")
 def small_data(tmp_path_factory):
@@ -31,6 +33,23 @@ def small_models(small_data, tmp_path_factory):
                  "--epochs", "1", "--device", "cpu", "--runs", str(d / "runs")]) == 0
     assert (d / "runs" / "fplgn.stage3.best.safetensors").exists()
     return d
+
+
+def test_train_writes_to_the_runs_directory_and_leaves_the_shipped_weights(small_data, tmp_path, monkeypatch):
+    from chatsearch.paths import models_dir
+    from chatsearch.registry import file_digest
+
+    shipped = models_dir() / "expert_params.json"
+    before = file_digest(shipped)
+    monkeypatch.setenv("CHATSEARCH_RUNS", str(tmp_path / "runs"))
+    assert main(["train", "--arch", "expert", "--small", "--data-dir", str(small_data), "--restarts", "1"]) == 0
+    assert (tmp_path / "runs" / "expert_params.json").is_file() and file_digest(shipped) == before
+    monkeypatch.setenv("CHATSEARCH_MODELS", str(tmp_path / "installed"))
+    (tmp_path / "installed").mkdir()
+    assert main(["train", "--arch", "expert", "--small", "--data-dir", str(small_data), "--restarts", "1",
+                 "--install"]) == 0
+    assert (tmp_path / "installed" / "expert_params.json").read_text() == \
+        (tmp_path / "runs" / "expert_params.json").read_text()
 
 
 def test_train_fplgn_writes_weights_with_metadata(small_models):

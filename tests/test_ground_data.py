@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import shapely
 
-from chatsearch.ground.crowd import population, small_concave
-from chatsearch.ground.data import (CSV_COLUMNS, CrowdFileError, DataConfig, PointSet, build_data, crowd_split,
-                                    dihedral_map, dihedral_relation, load_crowd_csv, resolve_map, sample_points,
-                                    simulate_crowd, synthetic_stage)
+from chatsearch.lab.crowd import population, small_concave
+from chatsearch.ground.dihedral import dihedral_map, dihedral_relation
+from chatsearch.lab.data import (CSV_COLUMNS, CrowdFileError, DataConfig, PointSet, build_data, crowd_split,
+                                 load_crowd_csv, resolve_map, sample_points, simulate_crowd, synthetic_stage)
 from chatsearch.ground.expert import ExpertGrounder
 from chatsearch.ground.geometry import LandmarkFeatures
 from chatsearch.vocab import RELATIONS
@@ -172,6 +172,7 @@ def test_dihedral_augmentation_relabels_compass():
                 np.testing.assert_allclose(a, b, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_build_data_small_and_cached(tmp_path):
     cfg = DataConfig(stage1_maps=2, stage2_maps=2, points_per_relation=4, crowd_train_per_relation=21,
                      crowd_test_per_relation=14)
@@ -191,6 +192,7 @@ def test_build_data_small_and_cached(tmp_path):
     assert DataConfig(train_regions_in_synthetic=False).digest() == "30300aec58d2"  # data built before the option
 
 
+@pytest.mark.slow
 def test_stage2_teacher_fitted_on_the_training_crowd(tmp_path):
     import json
 
@@ -213,8 +215,8 @@ def test_stage2_teacher_fitted_on_the_training_crowd(tmp_path):
 
 def test_crowd_oracle_is_the_floor():
     from chatsearch.ground.chance import ChanceGrounder
-    from chatsearch.ground.crowd import CrowdOracle
-    from chatsearch.ground.evaluate import evaluate
+    from chatsearch.lab.crowd import CrowdOracle
+    from chatsearch.lab.evaluate import evaluate
 
     train, _ = crowd_split()
     c = simulate_crowd(train[:1], per_relation=30, seed=4)
@@ -229,7 +231,7 @@ def test_dihedral_image_equals_rasterising_the_turned_map():
     the mirrored/turned map (``dihedral_map``), with the same queries and relabelled compass."""
     from chatsearch.ground.geometry import LandmarkFeatures
     from chatsearch.ground.lgn import LGNConfig
-    from chatsearch.ground.train import dihedral_image, images_from
+    from chatsearch.lab.train import dihedral_image, images_from
 
     cfg = LGNConfig()
     ps = synthetic_stage(1, [5, 7], 6, landmarks_per_map=2)

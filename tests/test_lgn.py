@@ -6,15 +6,17 @@ import pytest
 import torch
 
 from chatsearch.ground.base import GrounderUnavailable, get_grounder
-from chatsearch.ground.data import DataConfig, build_data
+from chatsearch.lab.data import DataConfig, build_data
 from chatsearch.ground.fplgn import LGNGrounder, MapTooSmall, load_weights, save_weights
 from chatsearch.ground.lgn import LGNConfig, build_lgn
-from chatsearch.ground.train import StageConfig, TrainConfig, train
+from chatsearch.lab.train import StageConfig, TrainConfig, train
 from chatsearch.ground.window import landmark_window, to_window_px
 from chatsearch.vocab import Observation
 from chatsearch.world.ascii import parse_ascii_map
 from chatsearch.world.regions import load_map
 from chatsearch.world.types import Grid
+
+pytestmark = [pytest.mark.torch]
 
 TINY = LGNConfig(widths=(4, 8, 8, 8), fpn_channels=4, map_embed=16, rel_embed=8, head_hidden=16)
 
@@ -110,7 +112,7 @@ def test_grounder_grid_equals_points_and_is_cached():
     q = g.likelihood_at("near", "building 3", m, X.ravel(), Y.ravel()).reshape(grid.shape)
     assert p.shape == grid.shape and 0 < p.min() and p.max() < 1
     np.testing.assert_allclose(p, q, atol=1e-6)
-    assert any(k[0] == "lgn-grid" for k in m._cache if isinstance(k, tuple))
+    assert len(g._grid_cache) == 1  # the full-grid head input, cached by the grounder (not on the map)
     p2 = g.likelihood(Observation("bag", "far from", "building 3"), m, grid)
     assert not np.allclose(p, p2)
 
@@ -269,7 +271,7 @@ def test_dihedral_views_average_the_turned_maps(views):
     and on the map turned / mirrored (``dihedral_map``, rasterised again), relation relabelled."""
     from scipy.special import logit
 
-    from chatsearch.ground.data import dihedral_map, dihedral_relation
+    from chatsearch.ground.dihedral import dihedral_map, dihedral_relation
     from chatsearch.ground.fplgn import DIHEDRAL_VIEWS
 
     torch.manual_seed(0)

@@ -56,6 +56,7 @@ def test_mentions_fix_polarity_and_keep_order():
     assert [(s.targets, s.relation) for s in m.slots] == [(("bag",), "behind"), (("person",), "behind")]
 
 
+@pytest.mark.llm
 @pytest.mark.parametrize("ctx", [IDS, NAMED], ids=["ids", "named"])
 def test_every_grammar_decodes_to_text_that_parses(parsers, ctx):
     """Per-sentence, whole-map and naive grammars, on ordinary and hostile input: the decoded
@@ -85,6 +86,7 @@ def test_every_grammar_decodes_to_text_that_parses(parsers, ctx):
             assert isinstance(it["negated"], bool)
 
 
+@pytest.mark.llm
 @pytest.mark.parametrize("text, want", [
     ("the bag's not in front of bldg 5", [("bag", "in front of", "building 5", True)]),
     ("Theres a bag behnid building 12", [("bag", "behind", "building 12", False)]),
@@ -98,6 +100,7 @@ def test_default_pipeline_parses(parsers, text, want):
     assert parsers["full"].parse(text, IDS) == [Observation(*w) for w in want]
 
 
+@pytest.mark.llm
 def test_unknown_place_and_bad_input(parsers):
     p = parsers["full"]
     with pytest.raises(UnknownLandmark, match="fountain"):
@@ -127,6 +130,7 @@ def test_prompt_file_errors(tmp_path):
     assert NAIVE_GRAMMAR_FILE.is_file()
 
 
+@pytest.mark.llm
 def test_bad_gguf_files(tmp_path):
     with pytest.raises(ModelNotFound, match="no such file"):
         LlamaParser(tmp_path / "missing.gguf")
@@ -140,6 +144,7 @@ def test_bad_gguf_files(tmp_path):
         LlamaParser(t)
 
 
+@pytest.mark.llm
 @pytest.mark.parametrize("kind", ["missing", "notgguf", "truncated"])
 def test_cli_bad_gguf_exits_2_with_one_line(tmp_path, kind):
     path = tmp_path / f"{kind}.gguf"
@@ -173,6 +178,7 @@ def test_default_parser_falls_back_to_rules_with_a_warning(monkeypatch, capsys):
     assert "CHATSEARCH_LLM /nonexistent/model.gguf: no such file" in capsys.readouterr().err
 
 
+@pytest.mark.llm
 def test_parse_eval_on_a_map_without_building_1(tmp_path, capsys):
     """The prompt-cache warm-up must not trip over a context that has no "building 1"."""
     from chatsearch.cli import main

@@ -104,6 +104,7 @@ def test_benchmark_file_errors(tmp_path):
         load_benchmark(p)
 
 
+@pytest.mark.llm
 def test_cli_parse_and_parse_eval(capsys):
     import json
 

@@ -119,6 +119,7 @@ def tuned():
     return TunedParser()
 
 
+@pytest.mark.llm
 @pytest.mark.parametrize("sentence, kind, fused", [
     ("the bag's not in front of building 5", "observation", ["bag is not in front of building 5"]),
     ("I think it's behind the library", "observation", ["bag is behind city library"]),
@@ -132,11 +133,13 @@ def test_tuned_parser_on_each_kind(tuned, sentence, kind, fused):
     assert u.kind == kind and [str(o) for o in u.fusable()] == fused, u.raw
 
 
+@pytest.mark.llm
 def test_tuned_parser_keeps_what_it_can_use(tuned):
     u = tuned.parse_utterance("It's north of 14, near the fence", ParseContext(LMS, ("bag",)))
     assert u.fusable() == [Observation("bag", "north of", "building 14")] and u.unknown, u.raw
 
 
+@pytest.mark.llm
 def test_tuned_parser_corrections_and_two_targets(tuned):
     ctx = ParseContext(LMS, ("bag",))
     u = tuned.parse_utterance("sorry, I meant 5", ctx)
@@ -147,6 +150,7 @@ def test_tuned_parser_corrections_and_two_targets(tuned):
     assert set(map(str, u.fusable())) == {"red car is at lavaca street", "blue car is behind taylor hall"}, u.raw
 
 
+@pytest.mark.llm
 def test_cli_parse_with_landmarks_and_details(tmp_path, capsys):
     from chatsearch.cli import main
 
@@ -180,6 +184,7 @@ def test_cli_landmarks_bad_input_one_line(tmp_path):
         assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.llm
 def test_accuracy_floors_on_the_development_sets(tuned):
     """Floors a few points under the shipped adapter's measured accuracy (docs/parsing.md): a
     worse adapter, resolver or grammar fails here."""

@@ -9,7 +9,7 @@ the prior is uniform over free cells, and every update keeps that support.
 - update: ``p'(x) ∝ p(x) L(x)``; a product that sums to zero (contradictory evidence) raises
   ``ZeroEvidence`` and changes nothing.
 - human update: each observation's likelihood ``L`` (negation already applied) is mixed with the
-  human reliability ``epsilon``: ``L' = (1 - epsilon) L + epsilon / 2`` (DESIGN.md), so one
+  human reliability ``epsilon``: ``L' = (1 - epsilon) L + epsilon / 2`` (docs/architecture.md), so one
   wrong sentence can never zero out the true cell; the observations of one sentence multiply.
 - entropy in bits; MAP estimate = the most probable cell.
 """

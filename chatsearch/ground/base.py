@@ -1,4 +1,5 @@
-"""The ``Grounder`` protocol, the shared negation helper, and the registry of grounders.
+"""The ``Grounder`` protocol and the shared negation helper; grounders are made by name through
+``chatsearch.registry``.
 
 A grounder answers ``p(relation holds | x, landmark, map)`` in (0, 1), ignoring negation;
 ``negate`` is the one place where ``p(not R | x) = 1 - p(R | x)`` is applied.
@@ -6,11 +7,12 @@ A grounder answers ``p(relation holds | x, landmark, map)`` in (0, 1), ignoring 
 
 from __future__ import annotations
 
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from chatsearch.errors import ChatsearchError
+from chatsearch.registry import UnknownGrounder  # noqa: F401  (re-exported)
 from chatsearch.vocab import Observation
 from chatsearch.world.types import Grid, Map
 
@@ -29,9 +31,6 @@ class Grounder(Protocol):
         """float64 (N,): the same probability at arbitrary points (metres, map frame)."""
 
 
-class UnknownGrounder(ChatsearchError):
-    def __init__(self, name: str, known: list[str]):
-        super().__init__(f"unknown grounder {name!r}; use one of: {', '.join(known)}")
 
 
 class GrounderUnavailable(ChatsearchError):
@@ -52,31 +51,16 @@ def observation_likelihood(g: Grounder, obs: Observation, m: Map, grid: Grid) ->
     return negate(g.likelihood(obs, m, grid), obs.negated)
 
 
-_REGISTRY: dict[str, Callable[..., Grounder]] = {}
-
-
-def register(name: str):
-    def deco(factory):
-        _REGISTRY[name] = factory
-        return factory
-    return deco
-
-
 def grounder_names() -> list[str]:
-    _load_builtin()
-    return sorted(_REGISTRY)
+    """Every registered grounder (``chatsearch.registry``)."""
+    from chatsearch import registry
+
+    return registry.names("grounder")
 
 
-def get_grounder(name: str, **kwargs) -> Grounder:
-    """A grounder by name; raises ``UnknownGrounder`` listing the valid names, or
-    ``GrounderUnavailable`` when its weights are missing."""
-    _load_builtin()
-    if name not in _REGISTRY:
-        raise UnknownGrounder(name, sorted(_REGISTRY))
-    return _REGISTRY[name](**kwargs)
+def get_grounder(name: str, **options) -> Grounder:
+    """A grounder by name (``chatsearch.registry.create``); raises ``UnknownGrounder`` listing the
+    valid names, or ``GrounderUnavailable`` when its weights or parameters are missing."""
+    from chatsearch import registry
 
-
-def _load_builtin() -> None:
-    import chatsearch.ground.chance  # noqa: F401
-    import chatsearch.ground.expert  # noqa: F401
-    import chatsearch.ground.fplgn  # noqa: F401
+    return registry.create("grounder", name, **options)

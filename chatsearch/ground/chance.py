@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from chatsearch.ground.base import clip, register
+from chatsearch.ground.base import clip
 from chatsearch.vocab import Observation
 from chatsearch.world.types import Grid, Map
 
@@ -15,7 +15,11 @@ class ChanceGrounder:
     name = "chance"
 
     def __init__(self, seed: int = 0):
+        self.seed = seed
         self.rng = np.random.default_rng(seed)
+
+    def fingerprint(self) -> dict:
+        return {"seed": self.seed}
 
     def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
         return clip(self.rng.random(grid.shape))
@@ -24,6 +28,5 @@ class ChanceGrounder:
         return clip(self.rng.random(np.asarray(x).shape))
 
 
-@register("chance")
-def _make(seed: int = 0, **_):
+def make(seed: int = 0) -> ChanceGrounder:
     return ChanceGrounder(seed)

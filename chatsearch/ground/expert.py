@@ -6,15 +6,18 @@ for buildings without entrances) and uses each building's silhouette.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from scipy.optimize import minimize
 
+from chatsearch.cache import MapLRU
 from chatsearch.errors import ChatsearchError
-from chatsearch.ground.base import clip, register
+from chatsearch.ground.base import GrounderUnavailable, clip
 from chatsearch.ground.geometry import LandmarkFeatures
 from chatsearch.ground.semantics import SPECS, default_params, field
 from chatsearch.paths import models_dir
@@ -25,29 +28,34 @@ PARAMS_FILE = "expert_params.json"
 
 
 def grid_features(m: Map, landmark: str, grid: Grid, hull: bool = False) -> LandmarkFeatures:
-    """Features of every cell centre of ``grid`` for ``landmark``, cached on the map."""
-    b = m.building(landmark)
-    key = ("features", b.id, grid, hull)
-    if key not in m._cache:
-        m._cache[key] = LandmarkFeatures.on_grid(m, b, grid, hull=hull)
-    return m._cache[key]
+    """Features of every cell centre of ``grid`` for ``landmark``."""
+    return LandmarkFeatures.on_grid(m, m.building(landmark), grid, hull=hull)
 
 
 class ExpertGrounder:
     """Rule-based likelihoods; ``params`` maps each relation to its parameter vector."""
 
     name = "expert"
+    #: landmarks whose grid features stay cached (about 1 MB each on a 200 m map at 1 m cells)
+    CACHE_LANDMARKS = 64
 
     def __init__(self, params: dict[str, np.ndarray] | None = None, source: str = "literature defaults"):
         self.params = {r: np.asarray(v, float) for r, v in (params or default_params()).items()}
         self.source = source
+        self._features = MapLRU(self.CACHE_LANDMARKS)
+
+    def fingerprint(self) -> dict:
+        """What changes this grounder's answers: its parameters."""
+        blob = json.dumps({r: [round(float(v), 12) for v in self.params[r]] for r in RELATIONS}, sort_keys=True)
+        return {"params": hashlib.sha256(blob.encode()).hexdigest()[:16]}
 
     @property
     def fitted(self) -> bool:
         return self.source != "literature defaults"
 
     def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
-        f = grid_features(m, obs.landmark, grid)
+        b = m.building(obs.landmark)
+        f = self._features.get(m, (b.id, grid), lambda: grid_features(m, b.id, grid))
         return clip(field(obs.relation, f, self.params[obs.relation])).reshape(grid.shape)
 
     def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
@@ -75,12 +83,14 @@ class ExpertGrounder:
         return cls(params, source=str(data.get("source", path.name)))
 
 
-@register("expert")
-def _make(params_file: str | None = None, **_):
+def make(params_file: str | None = None) -> ExpertGrounder:
+    """The expert with fitted parameters (``params_file``, default the shipped ones); missing
+    parameters are an error, never a silent fall back to the unfitted defaults."""
     path = Path(params_file) if params_file else models_dir() / PARAMS_FILE
-    if path.exists() or params_file:
-        return ExpertGrounder.load(path)
-    return ExpertGrounder()
+    if not path.is_file():
+        raise GrounderUnavailable(f"{path}: no fitted expert parameters; make them with "
+                                  "`chatsearch train --arch expert`")
+    return ExpertGrounder.load(path)
 
 
 def _nll(p: np.ndarray, pos: np.ndarray, n: np.ndarray) -> float:
@@ -113,3 +123,24 @@ def fit_relation(rel: str, groups: list[tuple[LandmarkFeatures, np.ndarray, np.n
         if best is None or (math.isfinite(res.fun) and res.fun < best.fun):
             best = res
     return np.asarray(best.x), float(best.fun)
+
+
+def fit_expert(crowd, maps: Callable[[str], Map] | None = None, restarts: int = 3, seed: int = 0,
+               progress: Callable[[str, int, int], None] | None = None) -> tuple[ExpertGrounder, dict[str, float]]:
+    """Maximum-likelihood expert parameters for every relation on ``crowd``; also returns the
+    training NLL per relation. ``crowd`` is a ``chatsearch.lab.data.CrowdData`` (or anything
+    with its ``groups()``, ``x``, ``y`` and ``label``); ``maps`` resolves its region names
+    (default: the bundled regions)."""
+    if maps is None:
+        from chatsearch.world.regions import load_region as maps
+    groups: dict[str, list] = {r: [] for r in RELATIONS}
+    for (region, landmark, rel), idx in crowd.groups():
+        m = maps(region)
+        f = LandmarkFeatures(m, m.building(landmark), crowd.x[idx], crowd.y[idx])
+        groups[rel].append((f, crowd.label[idx].astype(float), np.ones(len(idx))))
+    params, train_nll = {}, {}
+    for k, rel in enumerate(RELATIONS):
+        params[rel], train_nll[rel] = fit_relation(rel, groups[rel], restarts=restarts, seed=seed)
+        if progress:
+            progress("fit expert", k + 1, len(RELATIONS))
+    return ExpertGrounder(params, source="fitted by maximum likelihood on the simulated crowd's training regions"), train_nll

@@ -18,10 +18,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from chatsearch.cache import MapLRU
 from chatsearch.errors import ChatsearchError
-from chatsearch.ground.base import GrounderUnavailable, clip, register
+from chatsearch.ground.base import GrounderUnavailable, clip
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
-from chatsearch.ground.window import dihedral_points, dihedral_window, landmark_window, lgn_input, to_window_px
+from chatsearch.ground.dihedral import dihedral_points, dihedral_relation_index, dihedral_window
+from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
 from chatsearch.paths import models_dir
 from chatsearch.vocab import RELATIONS, Observation
 from chatsearch.world.types import Grid, Map
@@ -87,22 +89,39 @@ class LGNGrounder:
     """A trained FP-LGN or C-LGN as a grounder (CPU, eval mode, no gradients), averaging its
     logits over ``views`` dihedral views (1: the map as it is)."""
 
+    CACHE_PYRAMIDS = 64
+    CACHE_GRIDS = 8
+
     def __init__(self, net: LGN, meta: dict | None = None, threads: int | None = None, views: int = DEFAULT_VIEWS):
         if views not in (1, 2, 4, 8):
             raise ValueError(f"views must be 1, 2, 4 or 8, not {views}")
         self.net, self.meta = net, meta or {}
         self.name = net.cfg.arch
         self.views = DIHEDRAL_VIEWS[:views]
-        from chatsearch.ground.data import dihedral_relation_index
 
         self._rel = [dihedral_relation_index(k, mi) for k, mi in self.views]
+        self.path: Path | None = None
+        # per landmark: the feature pyramids (about 5 MB each with 4 views) and the full-grid head
+        # inputs (about 80 MB each with 4 views on a 200 m map at 1 m cells)
+        self._pyramid_cache = MapLRU(self.CACHE_PYRAMIDS)
+        self._grid_cache = MapLRU(self.CACHE_GRIDS)
         if threads:
             torch.set_num_threads(threads)
 
     @classmethod
     def load(cls, arch: str = "fplgn", path: str | Path | None = None, views: int = DEFAULT_VIEWS) -> "LGNGrounder":
-        net, meta = load_weights(Path(path) if path else models_dir() / WEIGHTS[arch], arch)
-        return cls(net, meta, views=views)
+        path = Path(path) if path else models_dir() / WEIGHTS[arch]
+        net, meta = load_weights(path, arch)
+        g = cls(net, meta, views=views)
+        g.path = path
+        return g
+
+    def fingerprint(self) -> dict:
+        """What changes this grounder's answers: its weights and the views it averages."""
+        from chatsearch.registry import file_digest
+
+        return {"weights": file_digest(self.path) if self.path else f"in-memory {id(self.net)}",
+                "views": len(self.views)}
 
     def _check(self, m: Map) -> None:
         if min(m.width, m.height) < MIN_MAP_M:
@@ -114,15 +133,16 @@ class LGNGrounder:
     def _pyramids(self, m: Map, landmark: str):
         """(window, [pyramid per view]) of the landmark, cached on the map."""
         b = m.building(landmark)
-        key = ("lgn-pyramid", self.name, id(self.net), len(self.views), b.id)
-        if key not in m._cache:
+
+        def make():
             self._check(m)
             grid = landmark_window(m, b.id, self.net.cfg)
             x = lgn_input(m, b.id, self.net.cfg, grid)
             none = np.zeros((0, 2), np.float32)
-            m._cache[key] = (grid, [self.net.features(torch.from_numpy(dihedral_window(x, none, k, mi)[0])[None])
-                                    for k, mi in self.views])
-        return m._cache[key]
+            return grid, [self.net.features(torch.from_numpy(dihedral_window(x, none, k, mi)[0])[None])
+                          for k, mi in self.views]
+
+        return self._pyramid_cache.get(m, b.id, make)
 
     @torch.no_grad()
     def _map_pre(self, m: Map, landmark: str, x: np.ndarray, y: np.ndarray) -> list[torch.Tensor]:
@@ -149,23 +169,22 @@ class LGNGrounder:
 
     def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
         b = m.building(obs.landmark)
-        key = ("lgn-grid", self.name, id(self.net), len(self.views), b.id, grid)
-        if key not in m._cache:
+
+        def make():
             X, Y = grid.centers()
-            m._cache[key] = self._map_pre(m, b.id, X.ravel(), Y.ravel())
-        return self._head(m._cache[key], obs.relation).reshape(grid.shape)
+            return self._map_pre(m, b.id, X.ravel(), Y.ravel())
+
+        return self._head(self._grid_cache.get(m, (b.id, grid), make), obs.relation).reshape(grid.shape)
 
     def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
         return self._head(self._map_pre(m, landmark, np.asarray(x, float), np.asarray(y, float)), relation)
 
 
-@register("fplgn")
-def _fplgn(path: str | None = None, views: int = DEFAULT_VIEWS, **_):
+def make_fplgn(path: str | None = None, views: int = DEFAULT_VIEWS) -> LGNGrounder:
     return LGNGrounder.load("fplgn", path, views)
 
 
-@register("fplgn_stage3only")
-def _fplgn_s3(path: str | None = None, views: int = DEFAULT_VIEWS, **_):
+def make_fplgn_stage3only(path: str | None = None, views: int = DEFAULT_VIEWS) -> LGNGrounder:
     """The ablation: FP-LGN trained on stage 3 alone (no curriculum)."""
     try:
         g = LGNGrounder.load("fplgn", path or models_dir() / "fplgn_stage3only.safetensors", views)
@@ -176,6 +195,5 @@ def _fplgn_s3(path: str | None = None, views: int = DEFAULT_VIEWS, **_):
     return g
 
 
-@register("clgn")
-def _clgn(path: str | None = None, views: int = DEFAULT_VIEWS, **_):
+def make_clgn(path: str | None = None, views: int = DEFAULT_VIEWS) -> LGNGrounder:
     return LGNGrounder.load("clgn", path, views)

@@ -1,5 +1,5 @@
 """The learned grounders' input window: a landmark-centred grid, the network input on it, and
-query points in window pixels. Shared by training (``train.py``) and inference (``fplgn.py``)."""
+query points in window pixels. Shared by training (``chatsearch.lab.train``) and inference (``fplgn.py``)."""
 
 from __future__ import annotations
 
@@ -30,60 +30,6 @@ def landmark_axes(m: Map, landmark: str) -> np.ndarray:
     # (entrances on opposite walls) "behind" (the negative side) is the simulator's fallback face
     entrance = -_unit(-f.front("entrance").normals.mean(axis=0))
     return np.stack([entrance, _unit(f.front("street").normals[0])])
-
-
-#: per input width, the channels that change sign when the map is mirrored: the pose channels'
-#: two "across" coordinates (a mirror reverses which side is left)
-MIRROR_NEGATED = {14: (11, 13), 19: (11, 13), 25: (11, 13)}
-#: per input width, the compass channels (beyond the north, east, south, west face; off the
-#: north-south, east-west faces), which trade places when the map is turned or mirrored
-COMPASS_CHANNELS = {25: (19, 20, 21, 22, 23, 24)}
-
-
-def _compass_permutation(c: int, k: int, mirror: bool) -> np.ndarray | None:
-    """The channel order that turns the compass channels with the map (mirror first, then ``k``
-    quarter turns counter-clockwise); None for an input without them."""
-    if c not in COMPASS_CHANNELS:
-        return None
-    N, E, S, W, NS, EW = COMPASS_CHANNELS[c]
-    order = np.arange(c)
-    if mirror:  # east and west trade places
-        order[[E, W]] = order[[W, E]]
-    for _ in range(k % 4):  # a quarter turn: what faced east now faces north, north -> west ...
-        order[[N, W, S, E, NS, EW]] = order[[E, N, W, S, EW, NS]]
-    return order
-
-
-def dihedral_window(raster: np.ndarray, q: np.ndarray, k: int, mirror: bool) -> tuple[np.ndarray, np.ndarray]:
-    """A landmark window and its query points (window px) as seen on the map mirrored (x -> -x,
-    first) and turned ``k`` quarter turns counter-clockwise: the window is centred on the
-    landmark and its cell centres are symmetric about that centre, so flipping / rotating the
-    array is the same picture (``MIRROR_NEGATED`` channels change sign under the mirror, the
-    ``COMPASS_CHANNELS`` trade places).
-    raster [C, S, S] (row 0 south), q [N, 2] -> the same shapes. Relations are relabelled by
-    the caller (``data.dihedral_relation``)."""
-    r = raster
-    if mirror:
-        r = r[:, :, ::-1]
-        neg = MIRROR_NEGATED.get(r.shape[0], ())
-        if neg:
-            r = r.copy()
-            r[list(neg)] *= -1
-    r = np.rot90(r, k=-(k % 4), axes=(1, 2))  # row 0 is south: this is counter-clockwise on the map
-    order = _compass_permutation(r.shape[0], k, mirror)
-    if order is not None:
-        r = r[order]
-    return np.ascontiguousarray(r), dihedral_points(q, k, mirror, raster.shape[-1])
-
-
-def dihedral_points(q: np.ndarray, k: int, mirror: bool, size: int) -> np.ndarray:
-    """Query points [N, 2] (px of a ``size`` x ``size`` window) under ``dihedral_window``'s turn."""
-    q = np.array(q, dtype=np.float32).reshape(-1, 2)
-    if mirror:
-        q[:, 0] = size - q[:, 0]
-    for _ in range(k % 4):
-        q = np.stack([size - q[:, 1], q[:, 0]], 1)
-    return q.astype(np.float32)
 
 
 def pose_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The ``Parser`` protocol, the parse context, and the registry of parsers.
+"""The ``Parser`` protocol, the parse context, parsers are made by name through ``chatsearch.registry``.
 
 A parser turns one typed sentence into ``list[Observation]``; landmarks in the output are
 names from the context (canonical ids such as ``building 5``, or an alias such as ``kiasma``),
@@ -10,9 +10,10 @@ gives ``[]``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Protocol
 
 from chatsearch.errors import ChatsearchError
+from chatsearch.registry import UnknownParser  # noqa: F401  (re-exported)
 from chatsearch.vocab import DEFAULT_TARGETS, Observation
 
 MAX_CHARS = 2000  # longer input is refused with a message (a sentence, not a document)
@@ -39,6 +40,10 @@ class ParseContext:
     def canonical(self, name: str) -> str:
         return self.aliases.get(name, name)
 
+    def canonical_observations(self, obs) -> list[Observation]:
+        """``obs`` with every landmark alias replaced by its canonical id (``building 5``)."""
+        return [Observation(o.target, o.relation, self.canonical(o.landmark), o.negated) for o in obs]
+
 
 class Parser(Protocol):
     name: str
@@ -47,29 +52,20 @@ class Parser(Protocol):
         ...
 
 
-class UnknownParser(ChatsearchError):
-    def __init__(self, name: str, known: list[str]):
-        super().__init__(f"unknown parser {name!r}; use one of: {', '.join(known)}")
 
 
-_REGISTRY: dict[str, Callable[..., Parser]] = {}
+def parser_names() -> list[str]:
+    """Every registered parser (``chatsearch.registry``)."""
+    from chatsearch import registry
+
+    return registry.names("parser")
 
 
-def register(name: str):
-    def deco(factory):
-        _REGISTRY[name] = factory
-        return factory
-    return deco
+def get_parser(name: str, **options) -> Parser:
+    """A parser by name (``chatsearch.registry.create``); ``UnknownParser`` lists the valid names."""
+    from chatsearch import registry
 
-
-def get_parser(name: str, **kwargs) -> Parser:
-    import chatsearch.parse.llm  # noqa: F401
-    import chatsearch.parse.rules  # noqa: F401
-    import chatsearch.parse.tuned  # noqa: F401  (registers "llm", the default; the older one is "llm-frontend")
-
-    if name not in _REGISTRY:
-        raise UnknownParser(name, sorted(_REGISTRY))
-    return _REGISTRY[name](**kwargs)
+    return registry.create("parser", name, **options)
 
 
 def check_length(text: str) -> str:
@@ -77,3 +73,44 @@ def check_length(text: str) -> str:
         raise InputTooLong(f"input is {len(text)} characters; the limit is {MAX_CHARS} "
                            "(one observation sentence at a time)")
     return text
+
+
+def landmark_names(spec: str) -> tuple[str, ...]:
+    """--landmarks: comma-separated names, or a JSON file (a list, or an object with "landmarks",
+    such as one benchmark record)."""
+    import json as _json
+    from pathlib import Path
+
+    from chatsearch.errors import InvalidInput
+
+    if spec.endswith(".json"):
+        p = Path(spec)
+        if not p.is_file():
+            raise InvalidInput(f"--landmarks {spec}: no such file; give 'a,b,c' or a JSON file of names")
+        try:
+            d = _json.loads(p.read_text(encoding="utf-8"))
+        except (_json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise InvalidInput(f"--landmarks {spec}: not JSON ({e})") from None
+        names = d.get("landmarks") if isinstance(d, dict) else d
+        if not isinstance(names, list) or not all(isinstance(x, str) for x in names):
+            raise InvalidInput(f"--landmarks {spec}: expected a list of names or {{\"landmarks\": [...]}}")
+    else:
+        names = spec.split(",")
+    names = [" ".join(x.lower().split()) for x in names if x.strip()]
+    if not names:
+        raise InvalidInput("--landmarks: no names given; use 'building 1,city library,...'")
+    return tuple(dict.fromkeys(names))
+
+
+def context_from_names(spec: str, targets: tuple[str, ...] | None = None) -> ParseContext:
+    """The context of ``--landmarks``: ``landmark_names(spec)``, with ``targets``, else the
+    targets a JSON record names (``"targets": [...]``), else the default targets."""
+    import json as _json
+    from pathlib import Path
+
+    names = landmark_names(spec)
+    if targets is None and spec.endswith(".json"):
+        d = _json.loads(Path(spec).read_text(encoding="utf-8"))
+        if isinstance(d, dict) and isinstance(d.get("targets"), list) and d["targets"]:
+            targets = tuple(str(t).lower() for t in d["targets"])
+    return ParseContext(names, tuple(targets or DEFAULT_TARGETS))

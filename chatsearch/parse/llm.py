@@ -12,9 +12,9 @@ Pipeline (``mode="full"``, the default):
 2. the slots (``mentions.find_mentions``): one fact per relation phrase, its relation and
    polarity fixed by the negation scope of its clause, its place and target fixed when its own
    clause names them, else a choice among those named before (a reference); wording the
-   relation table does not know is an open slot. They fill ``grammars/observations.gbnf``; a
+   relation table does not know is an open slot. They fill ``assets/grammars/observations.gbnf``; a
    sentence that names no relation or no place gives ``[]`` without calling the model;
-3. the chat prompt of ``prompts/parse.txt`` (system message and examples, rendered with the
+3. the chat prompt of ``assets/prompts/parse.txt`` (system message and examples, rendered with the
    GGUF's own chat template; the examples are normalised like any input). The prefix is the
    same for every sentence, so llama.cpp keeps it in the KV cache and evaluates only the new
    sentence;
@@ -39,17 +39,17 @@ from pathlib import Path
 from rapidfuzz import fuzz, process
 
 from chatsearch.errors import ChatsearchError, UnknownLandmark
-from chatsearch.parse.base import ParseContext, check_length, register
+from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.mentions import OPEN, Mentions, find_mentions
 from chatsearch.parse.normalize import apply_corrections, canonical_words, normalize
-from chatsearch.paths import ROOT
+from chatsearch.paths import asset
 from chatsearch.vocab import RELATIONS, Observation
 
-PROMPT_FILE = ROOT / "prompts" / "parse.txt"
-GRAMMAR_FILE = ROOT / "grammars" / "observations.gbnf"
-NAIVE_PROMPT_FILE = ROOT / "prompts" / "parse_naive.txt"
-NAIVE_GRAMMAR_FILE = ROOT / "grammars" / "observations_naive.gbnf"
+PROMPT_FILE = asset("prompts", "parse.txt")
+GRAMMAR_FILE = asset("grammars", "observations.gbnf")
+NAIVE_PROMPT_FILE = asset("prompts", "parse_naive.txt")
+NAIVE_GRAMMAR_FILE = asset("grammars", "observations_naive.gbnf")
 MODES = ("full", "whole-map", "raw", "naive")
 UNKNOWN_PLACE = "unknown place"  # the whole-map grammar's stand-in for a place not on the map
 
@@ -203,6 +203,14 @@ class LlamaParser:
             self.parse(f"the {ctx.targets[0]} is near {ctx.landmarks[0]}", ctx)
 
     # -- the parser --------------------------------------------------------------------------
+    def fingerprint(self) -> dict:
+        """What changes this parser's answers: the model, its prompt and grammar files, the mode."""
+        from chatsearch.registry import file_digest
+
+        return {"gguf": file_digest(self.model_path), "prompt": file_digest(PROMPT_FILE),
+                "grammar": file_digest(GRAMMAR_FILE), "naive_prompt": file_digest(NAIVE_PROMPT_FILE),
+                "naive_grammar": file_digest(NAIVE_GRAMMAR_FILE), "mode": self.mode}
+
     def parse(self, text: str, context: ParseContext) -> list[Observation]:
         check_length(text)
         if not text.strip():
@@ -272,6 +280,5 @@ def _unknown_phrase(t: str, relation: str) -> str:
     return m.group(1).strip() if m else "that place"
 
 
-@register("llm-frontend")
-def _make(llm: str | None = None, model_path: str | None = None, n_threads: int = 2, **_):
+def make(llm: str | None = None, model_path: str | None = None, n_threads: int = 2) -> "LlamaParser":
     return LlamaParser(model_path or llm, n_threads=n_threads)

@@ -16,7 +16,7 @@ import re
 from rapidfuzz import fuzz, process
 
 from chatsearch.errors import UnknownLandmark
-from chatsearch.parse.base import ParseContext, check_length, register
+from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.normalize import KEYWORDS, apply_corrections, normalize
 from chatsearch.vocab import SYNONYMS, Observation
 
@@ -118,6 +118,5 @@ class RuleParser:
         return _find_name(clause, ctx)
 
 
-@register("rules")
-def _make(**_):
+def make() -> RuleParser:
     return RuleParser()

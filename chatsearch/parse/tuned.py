@@ -21,12 +21,13 @@ the map.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
 
 from chatsearch.errors import ChatsearchError, UnknownLandmark
-from chatsearch.parse.base import ParseContext, check_length, register
+from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
 from chatsearch.parse.spans import spans
@@ -203,6 +204,13 @@ class TunedParser:
         kind, facts = read_answer(answer, context.targets)
         return build_utterance(text, kind, facts, context, raw=answer)
 
+    def fingerprint(self) -> dict:
+        """What changes this parser's answers: the model, the adapter and the prompt style."""
+        from chatsearch.registry import file_digest
+
+        return {"gguf": file_digest(self.model_path), "adapter": file_digest(self.adapter) if self.adapter else None,
+                "prefix": hashlib.sha256(self.prefix.encode()).hexdigest()[:16]}
+
     def parse(self, text: str, context: ParseContext) -> list[Observation]:
         return observations_or_raise(self.parse_utterance(text, context), context)
 
@@ -219,6 +227,5 @@ def observations_or_raise(u: Utterance, ctx: ParseContext) -> list[Observation]:
     return obs
 
 
-@register("llm")
-def _make(llm: str | None = None, model_path: str | None = None, n_threads: int = 1, adapter=None):
+def make(llm: str | None = None, model_path: str | None = None, n_threads: int = 1, adapter=None) -> TunedParser:
     return TunedParser(model_path or llm, adapter=adapter, n_threads=n_threads)

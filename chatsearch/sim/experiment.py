@@ -17,7 +17,7 @@ import numpy as np
 from scipy import stats
 
 from chatsearch.errors import ChatsearchError
-from chatsearch.paths import cache_dir, models_dir
+from chatsearch.paths import cache_dir
 from chatsearch.fusion.detector import Detector
 from chatsearch.sim.episode import MODES, POLICIES, STEP_LIMIT, World, run_episode
 from chatsearch.sim.scenario import N_CAMERAS, random_scenario
@@ -43,40 +43,24 @@ class ExperimentConfig:
     scenario_file: str | None = None  # run these scenarios (a JSON list) instead of random ones
 
     def __post_init__(self):
-        if self.scenarios < 1:
-            raise ChatsearchError(f"--scenarios {self.scenarios}: give at least 1 scenario")
+        from chatsearch.settings import check
+
+        check(scenarios=self.scenarios, seed=self.seed, interval=self.interval, cameras=self.cameras,
+              step_limit=self.step_limit, epsilon=self.epsilon, tpr=self.tpr, tnr=self.tnr)
         bad = [m for m in self.modes if m not in MODES]
         if bad:
             raise ChatsearchError(f"unknown mode(s) {', '.join(bad)}; use: {', '.join(MODES)}")
         if self.policy not in POLICIES:
             raise ChatsearchError(f"--policy {self.policy}: use one of {', '.join(POLICIES)}")
-        if self.seed < 0:
-            raise ChatsearchError(f"--seed {self.seed}: give a seed of 0 or more")
-        if self.interval < 1:
-            raise ChatsearchError(f"interval {self.interval}: the operator needs at least 1 step between sentences")
-        if self.cameras < 0:
-            raise ChatsearchError(f"--cameras {self.cameras}: give 0 or more cameras")
-        if self.step_limit < 1:
-            raise ChatsearchError(f"--step-limit {self.step_limit}: give at least 1 step")
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ChatsearchError(f"--epsilon {self.epsilon}: human reliability mixing lies in [0, 1]")
-        for name in ("tpr", "tnr"):
-            if not 0.0 < getattr(self, name) < 1.0:
-                raise ChatsearchError(f"--{name} {getattr(self, name)}: a detector rate lies strictly between 0 and 1")
 
     def digest(self) -> str:
         d = {k: v for k, v in asdict(self).items() if k not in ("scenarios", "scenario_file")}
-        weights = models_dir() / f"{self.grounder}.safetensors"
-        if weights.is_file():  # retrained weights must not reuse old results
-            d["weights"] = hashlib.sha256(weights.read_bytes()).hexdigest()
-        if self.parser == "llm":  # the parser's adapter is part of what it is
-            import os
+        # everything that changes a result: the grounder's parameters or weights, the parser's
+        # model, adapter, prompt and grammar, and the code version (``registry.fingerprint``)
+        from chatsearch.registry import fingerprint
 
-            from chatsearch.parse.tuned import default_adapter
-
-            ad = Path(os.environ.get("CHATSEARCH_PARSER_ADAPTER") or default_adapter())
-            if ad.is_file():
-                d["parser_adapter"] = hashlib.sha256(ad.read_bytes()).hexdigest()
+        parser, grounder = _parts(self)
+        d["parts"] = {"parser": fingerprint(parser), "grounder": fingerprint(grounder)}
         if self.scenario_file:  # keyed by the file's content, not its name
             d["scenario_file"] = [s.to_dict() for s in _file_scenarios(self.scenario_file)]
         return hashlib.sha256(json.dumps({**d, "v": EXPERIMENT_VERSION}, sort_keys=True).encode()).hexdigest()[:12]
@@ -116,7 +100,10 @@ def _parts(cfg: ExperimentConfig):
     key = (cfg.parser, cfg.grounder)
     if key not in _PARTS:
         # one llama.cpp thread per worker too: a pool of workers must not oversubscribe the cores
-        _PARTS[key] = (get_parser(cfg.parser, n_threads=1), get_grounder(cfg.grounder))
+        from chatsearch.registry import supported
+
+        _PARTS[key] = (get_parser(cfg.parser, **supported("parser", cfg.parser, n_threads=1)),
+                       get_grounder(cfg.grounder))
     if "torch" in sys.modules:  # one thread wherever it runs: identical likelihoods, whatever the worker
         sys.modules["torch"].set_num_threads(1)
     return _PARTS[key]

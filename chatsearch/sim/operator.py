@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from chatsearch.ground.crowd import Annotator, population, small_concave
+from chatsearch.lab.crowd import Annotator, population, small_concave
 from chatsearch.ground.geometry import LandmarkFeatures
 from chatsearch.vocab import Observation
 
@@ -189,7 +189,6 @@ class Speaker:
         if parsed != [truth]:
             self.parse_errors += 1
         out = []
-        for o in parsed:
-            o = Observation(o.target, o.relation, self.ctx.canonical(o.landmark), o.negated)
+        for o in self.ctx.canonical_observations(parsed):
             out.append(observation_likelihood(self.grounder, o, world.map, world.grid))
         return out

@@ -1,4 +1,4 @@
-"""GeoJSON save/load of a ``Map`` in the local metric frame (DESIGN.md, Formats).
+"""GeoJSON save/load of a ``Map`` in the local metric frame (docs/architecture.md, formats).
 
 A FeatureCollection with foreign members ``name``, ``bounds``, ``frame`` and ``attribution``;
 features carry ``properties.kind`` = ``building`` (``id``, optional ``name``, ``osm_id``),

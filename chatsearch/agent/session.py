@@ -247,8 +247,7 @@ class SearchSession:
                     obs = []  # nothing it said could be used: the line before stands
             else:
                 obs = self.parser.parse(text, self.ctx)
-            res.observations = [Observation(o.target, o.relation, self.ctx.canonical(o.landmark), o.negated)
-                                for o in obs]
+            res.observations = self.ctx.canonical_observations(obs)
         except ChatsearchError as e:
             res.error = str(e)
         else:
@@ -417,4 +416,18 @@ class SearchSession:
                 s._clear()
         s._replan = True  # the replay applied every update in order: the belief is the original's
         s.log = log
+        return s
+
+    @classmethod
+    def resume_into(cls, path: str | Path, log_path: str | Path, parser, grounder) -> "SearchSession":
+        """``resume`` and go on logging to ``log_path``: the same file, or a new one that starts
+        with everything the old log holds (the old log is never touched)."""
+        s = cls.resume(path, parser, grounder)
+        if Path(log_path).resolve() != Path(path).resolve():
+            try:
+                Path(log_path).parent.mkdir(parents=True, exist_ok=True)
+                Path(log_path).write_text(Path(path).read_text(encoding="utf-8"), encoding="utf-8")
+            except OSError as e:
+                raise LogError(f"cannot write the session log {log_path}: {e.strerror or e}") from None
+        s.log = SessionLog(log_path)
         return s

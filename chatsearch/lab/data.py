@@ -14,7 +14,7 @@ dihedral augmentation, and the on-disk cache. Everything is seeded.
   (``train_regions_in_synthetic``, the default; never a test region), so the synthetic stages
   already see the real maps that stage 3 fine-tunes on.
 - **Stage 3**: simulated crowd judgements on the real regions, split by region (21 train,
-  14 test), in the crowd CSV format of DESIGN.md.
+  14 test), in the crowd CSV format of docs/architecture.md.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import shapely
 import shapely.affinity
 
 from chatsearch.errors import ChatsearchError, UnknownLandmark
-from chatsearch.ground.crowd import Annotator, population, small_concave
+from chatsearch.lab.crowd import Annotator, population, small_concave
 from chatsearch.ground.geometry import LandmarkFeatures, others_union
 from chatsearch.ground.semantics import LENGTH_PARAMS, SOFT_PARAMS, SPECS, default_params, field
 from chatsearch.paths import cache_dir
@@ -90,7 +90,7 @@ def sample_points(m: Map, b: Building, n: int, rng: np.random.Generator, near: f
 
 @dataclass
 class CrowdData:
-    """One judgement per row (DESIGN.md crowd CSV): columns as numpy arrays."""
+    """One judgement per row (the crowd CSV of docs/architecture.md): columns as numpy arrays."""
 
     region: np.ndarray
     landmark: np.ndarray
@@ -337,57 +337,6 @@ def synthetic_stage(stage: int, seeds: Iterable[int | str], points_per_relation:
                     cat["pos"], cat["n"], {"stage": stage})
 
 
-# --- augmentation -------------------------------------------------------------------------
-
-#: where each compass relation goes under a 90° counter-clockwise rotation, and a mirror x -> -x
-ROT90 = {"north of": "west of", "west of": "south of", "south of": "east of", "east of": "north of"}
-MIRROR = {"east of": "west of", "west of": "east of"}
-
-
-def dihedral_relation(rel: str, k: int, mirror: bool) -> str:
-    """The relation a label keeps after mirroring (first) and ``k`` quarter turns."""
-    if mirror:
-        rel = MIRROR.get(rel, rel)
-    for _ in range(k % 4):
-        rel = ROT90.get(rel, rel)
-    return rel
-
-
-def dihedral_relation_index(k: int, mirror: bool) -> np.ndarray:
-    """int64 [14]: the index (into ``RELATIONS``) each relation's index becomes under
-    ``dihedral_relation``."""
-    return np.array([RELATIONS.index(dihedral_relation(r, k, mirror)) for r in RELATIONS], np.int64)
-
-
-def dihedral_map(m: Map, k: int, mirror: bool) -> tuple[Map, Callable]:
-    """``m`` mirrored (x -> -x, first) and turned ``k`` quarter turns counter-clockwise about its
-    centre; returns the new map and the point transform ``(x, y) -> (x', y')``."""
-    from dataclasses import replace
-
-    cx, cy = (m.bounds[0] + m.bounds[2]) / 2, (m.bounds[1] + m.bounds[3]) / 2
-    k %= 4
-
-    def pts(x, y):
-        x, y = np.asarray(x, float) - cx, np.asarray(y, float) - cy
-        if mirror:
-            x = -x
-        for _ in range(k):
-            x, y = -y, x
-        return x + cx, y + cy
-
-    geom = lambda g: shapely.transform(g, lambda c: np.column_stack(pts(c[:, 0], c[:, 1])))  # noqa: E731
-    fix = lambda g: shapely.orient_polygons(g) if hasattr(shapely, "orient_polygons") else g  # noqa: E731
-    blds = tuple(replace(b, footprint=fix(geom(b.footprint)),
-                         entrances=tuple(zip(*[a.tolist() for a in pts(*np.array(b.entrances).T)])) if b.entrances else ())
-                 for b in m.buildings)
-    roads = tuple(replace(r, centerline=geom(r.centerline)) for r in m.roads)
-    w, h = m.width, m.height
-    if k % 2:
-        w, h = h, w
-    bounds = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
-    return replace(m, buildings=blds, roads=roads, bounds=bounds, _cache={}), pts
-
-
 # --- the whole curriculum, cached -----------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -458,7 +407,7 @@ def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: 
                    progress=progress, stage="crowd test").write_csv(out.crowd_test)
     teacher = None
     if cfg.stage2_teacher == "fitted":
-        from chatsearch.ground.evaluate import fit_expert
+        from chatsearch.ground.expert import fit_expert
 
         teacher = fit_expert(crowd_train, restarts=2, seed=cfg.seed, progress=progress)[0].params
     s2 = synthetic_stage(2, real + list(range(100_000, 100_000 + cfg.stage2_maps)), cfg.points_per_relation,

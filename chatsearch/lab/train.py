@@ -18,10 +18,10 @@ from typing import Iterator
 import numpy as np
 import torch
 
-from chatsearch.ground.data import (DataPaths, PointSet, dihedral_map, dihedral_relation, dihedral_relation_index,
-                                    load_crowd_csv, resolve_map)
+from chatsearch.ground.dihedral import dihedral_map, dihedral_relation, dihedral_relation_index, dihedral_window
+from chatsearch.lab.data import DataPaths, PointSet, load_crowd_csv, resolve_map
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
-from chatsearch.ground.window import dihedral_window, landmark_window, lgn_input, to_window_px
+from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
 from chatsearch.vocab import RELATIONS
 
 REL_INDEX = {r: i for i, r in enumerate(RELATIONS)}
@@ -72,8 +72,8 @@ _REL_MAP = {(k, mi): dihedral_relation_index(k, mi) for k in range(4) for mi in 
 
 def dihedral_image(img: Image, k: int, mirror: bool) -> Image:
     """``img`` as it would be rasterised from the map mirrored (x -> -x, first) and turned ``k``
-    quarter turns counter-clockwise (``data.dihedral_map``), without rasterising again
-    (``window.dihedral_window``), with its compass labels relabelled."""
+    quarter turns counter-clockwise (``dihedral.dihedral_map``), without rasterising again
+    (``dihedral.dihedral_window``), with its compass labels relabelled."""
     r, q = dihedral_window(img.raster, img.q, k, mirror)
     return Image(r, q, _REL_MAP[(k % 4, bool(mirror))][img.rel], img.pos, img.n)
 

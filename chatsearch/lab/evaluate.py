@@ -16,9 +16,7 @@ import numpy as np
 from scipy import stats
 
 from chatsearch.ground.base import Grounder
-from chatsearch.ground.data import CrowdData, Progress
-from chatsearch.ground.expert import ExpertGrounder, fit_relation
-from chatsearch.ground.geometry import LandmarkFeatures
+from chatsearch.lab.data import CrowdData, Progress
 from chatsearch.vocab import RELATIONS
 from chatsearch.world.regions import load_region
 from chatsearch.world.types import Map
@@ -70,18 +68,20 @@ def evaluate(models: dict[str, Grounder], crowd: CrowdData, missing: dict[str, s
     return Evaluation(len(crowd), out, per_rel, dict(missing or {}))
 
 
-def fit_expert(crowd: CrowdData, maps: Callable[[str], Map] = load_region, restarts: int = 3, seed: int = 0,
-               progress: Progress | None = None) -> tuple[ExpertGrounder, dict[str, float]]:
-    """Maximum-likelihood expert parameters for every relation on ``crowd``; also returns the
-    training NLL per relation."""
-    groups: dict[str, list] = {r: [] for r in RELATIONS}
-    for (region, landmark, rel), idx in crowd.groups():
-        m = maps(region)
-        f = LandmarkFeatures(m, m.building(landmark), crowd.x[idx], crowd.y[idx])
-        groups[rel].append((f, crowd.label[idx].astype(float), np.ones(len(idx))))
-    params, train_nll = {}, {}
-    for k, rel in enumerate(RELATIONS):
-        params[rel], train_nll[rel] = fit_relation(rel, groups[rel], restarts=restarts, seed=seed)
-        if progress:
-            progress("fit expert", k + 1, len(RELATIONS))
-    return ExpertGrounder(params, source="fitted by maximum likelihood on the simulated crowd's training regions"), train_nll
+def available_grounders(views: int | None = None) -> tuple[dict[str, Grounder], dict[str, str]]:
+    """name -> grounder, and name -> why it is missing, for the evaluation (the learned ones
+    averaging ``views`` dihedral views; default: the grounder's)."""
+    from chatsearch import registry
+    from chatsearch.errors import ChatsearchError
+    from chatsearch.ground.chance import ChanceGrounder
+
+    found, missing = {}, {}
+    for name in ("fplgn", "expert", "clgn", "fplgn_stage3only"):
+        try:
+            g = registry.create("grounder", name, **(registry.supported("grounder", name, views=views) if views else {}))
+        except ChatsearchError as e:
+            missing[name] = str(e)
+            continue
+        found[name] = g
+    found["chance"] = ChanceGrounder(seed=0)
+    return found, missing

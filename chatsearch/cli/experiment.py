@@ -1,0 +1,92 @@
+"""``chatsearch experiment``: the collaborative search experiment (Table II; SIMULATED operator)."""
+
+from __future__ import annotations
+
+import json
+from chatsearch.cli._common import RichProgress, grounder_arg
+from chatsearch.errors import ChatsearchError
+
+
+def _experiment(args) -> int:
+    args.scenarios_given = args.scenarios is not None
+    args.scenarios = 150 if args.scenarios is None else args.scenarios
+
+    import numpy as np
+
+    from chatsearch.sim.experiment import ExperimentConfig, run_experiment, success_curve, summarize
+
+    grounder = args.grounder
+    if args.scenario_file:
+        from chatsearch.sim.experiment import _file_scenarios
+
+        n = len(_file_scenarios(args.scenario_file))  # a bad file stops here, one line, exit 2
+        if n == 0:
+            raise ChatsearchError(f"{args.scenario_file}: no scenarios in the file")
+        args.scenarios = min(args.scenarios, n) if args.scenarios_given else n
+    cfg = ExperimentConfig(scenarios=args.scenarios, modes=tuple(args.modes), step_limit=args.step_limit,
+                           parser=args.parser, grounder=grounder, epsilon=args.epsilon, seed=args.seed,
+                           policy=args.policy, cameras=args.cameras, tpr=args.tpr, tnr=args.tnr,
+                           scenario_file=args.scenario_file)
+    results = None
+    with RichProgress() as prog:
+        for ev in run_experiment(cfg, workers=args.workers, ray_address=args.ray):
+            if ev["event"] == "scenario":
+                prog("scenarios", ev["done"], ev["total"])
+            else:
+                results = ev["results"]
+    summary = summarize(cfg, results)
+    limits = np.linspace(0, cfg.step_limit, 101)
+    curves = {m: (limits, success_curve(results, m, limits)) for m in cfg.modes}
+    if args.png:
+        from chatsearch.ui.figures import success_png
+
+        summary["png"] = str(success_png(curves, args.png, f"success rate vs step limit, {len(results)} "
+                                         "scenarios (simulated operator and world)"))
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    from chatsearch.ui.plot import line_plot
+
+    con = Console()
+    t = Table(title=f"steps to find the target, {len(results)} scenarios (SIMULATED operator), "
+                    f"limit {cfg.step_limit}")
+    for c in ("mode", "mean steps", "SD", "success", "sentences", "parse errors"):
+        t.add_column(c, justify="left" if c == "mode" else "right")
+    for m, v in summary["modes"].items():
+        t.add_row(m, f"{v['mean_steps']:.0f}", f"{v['sd_steps']:.0f}", f"{v['success_rate']:.0%}",
+                  str(v["sentences"]), str(v["parse_errors"]))
+    con.print(t)
+    con.print(line_plot(curves, width=min(70, con.width - 10), y_label="success rate", x_label="step limit"))
+    for k, v in summary["tests"].items():
+        con.print(f"{k.replace('_vs_', ' vs ')}: paired t p = {v['p']:.2g}, Wilcoxon p = {v['p_wilcoxon']:.2g}")
+    return 0
+
+
+def add(sub) -> None:
+    from chatsearch import registry
+
+    ex = sub.add_parser("experiment", help="the collaborative search experiment (Table II)")
+    ex.add_argument("--scenarios", type=int, default=None, help="how many (default 150, or all of --scenario-file)")
+    ex.add_argument("--scenario-file", default=None, metavar="FILE.json",
+                    help="run these scenarios (a JSON list of scenario records) instead of random ones")
+    ex.add_argument("--modes", nargs="+", default=["human-robot", "robot-only", "human-only", "uninformed"])
+    ex.add_argument("--workers", type=int, default=1)
+    ex.add_argument("--step-limit", type=int, default=10_000)
+    ex.add_argument("--parser", default="rules", choices=registry.names("parser"),
+                    help="parser of the simulated operator's sentences (default rules, as Table II was measured)")
+    grounder_arg(ex, "fplgn", "fplgn")
+    ex.add_argument("--epsilon", type=float, default=0.05)
+    ex.add_argument("--seed", type=int, default=0)
+    ex.add_argument("--policy", default="map", choices=["map", "mass"],
+                    help="robot goal rule: map (default, the paper's: the MAP cell) or mass (see docs/results.md)")
+    ex.add_argument("--cameras", type=int, default=24, help="security cameras per scenario")
+    ex.add_argument("--tpr", type=float, default=0.8, help="detector true-positive rate")
+    ex.add_argument("--tnr", type=float, default=0.8, help="detector true-negative rate")
+    ex.add_argument("--ray", default=None, metavar="ADDRESS",
+                    help="run scenarios as Ray tasks on this cluster (ray://HOST:10001, auto) or 'local'")
+    ex.add_argument("--json", action="store_true")
+    ex.add_argument("--png", default=None, metavar="FILE")
+    ex.set_defaults(func=_experiment)

@@ -1,0 +1,140 @@
+"""``chatsearch ground | data | evaluate``: likelihood maps, the curriculum data, Table I."""
+
+from __future__ import annotations
+
+import json
+
+from chatsearch.cli._common import RichProgress, build_data, data_args, data_config, grounder_arg
+
+
+def _data(args) -> int:
+    from chatsearch.lab.data import PointSet, load_crowd_csv
+
+    paths = build_data(args)
+    meta = json.loads(paths.meta.read_text())
+    s1, s2 = PointSet.load(paths.stage1), PointSet.load(paths.stage2)
+    tr, te = load_crowd_csv(paths.crowd_train), load_crowd_csv(paths.crowd_test)
+    print(f"data {meta['digest']} in {paths.root}")
+    def where(ps):
+        real = sum(not k.startswith("procedural:") for k in ps.maps)
+        return f"{len(ps.maps) - real} procedural maps" + (f" and {real} training regions" if real else "")
+
+    print(f"  stage 1 (hard expert labels): {len(s1)} points on {where(s1)}")
+    teacher = "expert fitted on the training crowd" if meta.get("stage2_teacher") else "literature-default expert"
+    print(f"  stage 2 (soft labels, {int(s2.n.max())} draws each from the {teacher}): {len(s2)} points on {where(s2)}")
+    print(f"  stage 3 (SIMULATED crowd, {len(meta['train_regions'])} regions): {len(tr)} judgements")
+    print(f"  test    (SIMULATED crowd, {len(meta['test_regions'])} held-out regions): {len(te)} judgements")
+    return 0
+
+
+def _evaluate(args) -> int:
+    from pathlib import Path
+
+    from chatsearch.lab.data import load_crowd_csv
+    from chatsearch.lab.evaluate import available_grounders, evaluate
+
+    crowd_file = args.crowd or build_data(args).crowd_test
+    crowd = load_crowd_csv(crowd_file)
+    models, missing = available_grounders(args.views)
+    with RichProgress() as prog:
+        ev = evaluate(models, crowd, missing, progress=prog)
+        ref = None
+        if args.reference and not args.crowd:  # the simulator's own semantics: the floor on this data
+            from chatsearch.lab.crowd import CrowdOracle, population
+            cfg = data_config(args)
+            ref = evaluate({"crowd-oracle": CrowdOracle(population(cfg.annotators, seed=cfg.seed))}, crowd)
+    summary = ev.summary()
+    summary["crowd"] = str(crowd_file) if args.crowd else "simulated crowd, 14 held-out regions"
+    summary["views"] = {k: len(g.views) for k, g in models.items() if hasattr(g, "views")}
+    if ref is not None:
+        summary["reference"] = ref.summary()["models"]
+    if args.png:
+        from chatsearch.ui.figures import nll_histograms_png
+
+        d = Path(args.png)
+        d.mkdir(parents=True, exist_ok=True)
+        summary["png"] = str(nll_histograms_png(ev.nll, d / "nll_histograms.png",
+                                                f"per-judgement NLL on {summary['crowd']} (n={ev.n})"))
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    t = Table(title=f"NLL per judgement, {summary['crowd']} (n = {ev.n})")
+    t.add_column("model")
+    t.add_column("mean NLL", justify="right")
+    t.add_column("SD", justify="right")
+    for k, v in summary["models"].items():
+        t.add_row(k, f"{v['mean_nll']:.3f}", f"{v['sd_nll']:.3f}")
+    for k, why in missing.items():
+        t.add_row(k, "missing", why)
+    for k, v in summary.get("reference", {}).items():
+        t.add_row(f"[dim]{k} (simulator's own semantics: the floor, not a model)[/dim]",
+                  f"[dim]{v['mean_nll']:.3f}[/dim]", f"[dim]{v['sd_nll']:.3f}[/dim]")
+    con.print(t)
+    tt = Table(title="paired tests (per judgement)")
+    for c in ("pair", "mean diff", "t-test p", "Wilcoxon p"):
+        tt.add_column(c, justify="left" if c == "pair" else "right")
+    for k, v in summary["tests"].items():
+        tt.add_row(k.replace("_vs_", " vs "), f"{v['mean_diff']:+.4f}", f"{v['p']:.2g}", f"{v['p_wilcoxon']:.2g}")
+    con.print(tt)
+    if args.png:
+        con.print(f"histograms: {summary['png']}")
+    return 0
+
+
+def _ground(args) -> int:
+    from rich.console import Console
+
+    from chatsearch.ground.base import get_grounder, observation_likelihood
+    from chatsearch.ui.mapview import MapView
+    from chatsearch.vocab import Observation, canonical_relation
+    from chatsearch.world.regions import load_map
+    from chatsearch.world.types import Grid
+
+    m = load_map(args.map)
+    rel, neg = canonical_relation(args.relation)
+    b = m.building(args.landmark)
+    obs = Observation(args.target, rel, b.id, negated=neg != args.negated)
+    g = get_grounder(args.grounder)
+    grid = Grid.for_map(m, args.cell)
+    p = observation_likelihood(g, obs, m, grid)
+    caption = (f"p({obs}) by {g.name}: min {p.min():.3f}, max {p.max():.3f}, "
+               f"mean {p.mean():.3f} over {grid.shape[0]}x{grid.shape[1]} cells of {grid.cell:g} m")
+    Console().print(MapView(m, heat=p, heat_grid=grid, heat_max=1.0, highlight=b.id, caption=caption))
+    if args.png:
+        from chatsearch.ui.figures import likelihood_png
+
+        print(f"figure: {likelihood_png(m, grid, p, args.png, f'{m.name}: {obs} ({g.name})', highlight=b.id)}")
+    return 0
+
+
+def add(sub) -> None:
+    d = sub.add_parser("data", help="build the curriculum data and the simulated crowd study (cached)")
+    data_args(d)
+    d.add_argument("--force", action="store_true", help="rebuild even if cached")
+    d.set_defaults(func=_data)
+
+    g = sub.add_parser("ground", help="a likelihood as a heatmap over the map")
+    g.add_argument("--landmark", required=True, help="building id (building 5) or OSM name")
+    g.add_argument("--relation", required=True, help="a relation or a synonym (near, close to, outside ...)")
+    g.add_argument("--negated", action="store_true")
+    g.add_argument("--target", default="bag")
+    g.add_argument("--map", default=None, help="bundled region or a map file (default: the default region)")
+    grounder_arg(g, "expert", "expert")
+    g.add_argument("--cell", type=float, default=1.0, help="grid cell size in metres")
+    g.add_argument("--png", default=None, help="also write the likelihood as a PNG figure")
+    g.set_defaults(func=_ground)
+
+    e = sub.add_parser("evaluate", help="NLL of every available grounder on the held-out crowd (Table I)")
+    e.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    e.add_argument("--png", default=None, metavar="DIR", help="write NLL histograms to DIR")
+    e.add_argument("--crowd", default=None, help="evaluate on this crowd CSV (e.g. a real study)")
+    e.add_argument("--reference", action="store_true",
+                   help="also score the simulator's own mean semantics (the floor on simulated data)")
+    e.add_argument("--views", type=int, choices=[1, 2, 4, 8], default=None,
+                   help="dihedral views the learned grounders average (default: 4)")
+    data_args(e)
+    e.set_defaults(func=_evaluate)

@@ -1,0 +1,173 @@
+"""``chatsearch train``: fit the expert, train FP-LGN / C-LGN, or the parser's adapter.
+
+Results go to a runs directory (``--out``, default ``$CHATSEARCH_RUNS`` or ``./runs``); only
+``--install`` replaces the shipped weights."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from chatsearch.cli._common import RichProgress, build_data, data_args
+from chatsearch.errors import ChatsearchError
+
+
+def _train(args) -> int:
+    import time
+    from pathlib import Path
+
+    from chatsearch.lab.data import load_crowd_csv
+    from chatsearch.ground.expert import fit_expert
+    from chatsearch.paths import runs_dir
+
+    if args.arch == "parser":
+        return _train_parser(args)
+    init = None
+    if args.arch != "expert" and args.init:  # check the file before any long work
+        from chatsearch.ground.fplgn import load_weights
+
+        init = load_weights(args.init, args.arch)[0].state_dict()
+    paths = build_data(args)
+    out = Path(args.out) if args.out else runs_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    if args.arch == "expert":
+        crowd = load_crowd_csv(args.crowd or paths.crowd_train)
+        t = time.perf_counter()
+        with RichProgress() as prog:
+            ex, train_nll = fit_expert(crowd, restarts=args.restarts, seed=args.seed, progress=prog)
+        wall = time.perf_counter() - t
+        meta = json.loads(paths.meta.read_text())
+        dest = out / "expert_params.json"
+        ex.save(dest, {"data_digest": meta["digest"], "crowd_file": str(args.crowd or "simulated crowd_train.csv"),
+                       "judgements": len(crowd), "seed": args.seed, "restarts": args.restarts,
+                       "command": "chatsearch train --arch expert" + (f" --crowd {args.crowd}" if args.crowd else ""),
+                       "wall_time_s": round(wall, 1), "train_nll": {k: round(v, 4) for k, v in train_nll.items()}})
+        print(f"fitted expert parameters ({len(crowd)} judgements, {wall:.0f} s) -> {dest}")
+        _install(args, dest)
+        return 0
+    return _install(args, _train_lgn(args, paths, out, init))
+
+
+def _install(args, made) -> int:
+    """--install: the trained file replaces the shipped one (``paths.models_dir()``)."""
+    import shutil
+
+    from chatsearch.paths import models_dir
+
+    if args.install:
+        dest = models_dir() / made.name
+        if dest.resolve() != made.resolve():
+            shutil.copyfile(made, dest)
+            print(f"installed as the shipped {made.name}: {dest}")
+    return 0
+
+
+def _train_parser(args) -> int:
+    """The parser's LoRA adapter: written to <--runs>/parser; also copied to --out, and over the
+    shipped adapter with --install."""
+    import shutil
+    from pathlib import Path
+
+    from chatsearch.parse.finetune import TRAIN_DEFAULTS, train_adapter
+
+    from chatsearch.paths import models_dir, runs_dir
+
+    runs = Path(args.runs or runs_dir()) / "parser"
+    kw = dict(TRAIN_DEFAULTS)
+    if args.epochs:
+        kw["epochs"] = float(args.epochs)
+    if args.lr:
+        kw["lr"] = args.lr
+    meta = train_adapter(runs, seed=args.seed, log=lambda m: print(m, flush=True), **kw)
+    made = runs / "parser-lora.gguf"
+    print(f"adapter ({meta['steps']} steps, {meta['train_minutes']} min) -> {made}")
+    for where in ([Path(args.out)] if args.out else []) + ([models_dir()] if args.install else []):
+        dest = where / made.name
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(made, dest)
+        (where / "parser-lora.json").write_text((runs / "train_meta.json").read_text())
+        print(f"copied to {dest}")
+    return 0
+
+
+def _train_lgn(args, paths, out, init):
+    from pathlib import Path
+
+    import torch
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from chatsearch.ground.fplgn import save_weights
+    from chatsearch.lab.train import StageConfig, TrainConfig, train
+    from chatsearch.paths import runs_dir
+
+    if args.device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    elif args.device == "cuda" and not torch.cuda.is_available():
+        raise ChatsearchError("--device cuda: no CUDA device here; use --device cpu (or auto)")
+    else:
+        device = args.device
+    stages = (1, 2, 3) if args.stage == "all" else (int(args.stage),)
+    tcfg = TrainConfig(arch=args.arch, stages=stages, seed=args.seed, device=device)
+    if args.epochs or args.lr:
+        tcfg.stage = {k: StageConfig(args.epochs or v.epochs, args.lr or v.lr, v.patience, v.step, v.gamma,
+                                     v.batch_images) for k, v in tcfg.stage.items()}
+    if getattr(args, "small", False):
+        tcfg.max_images = 16
+    name = args.name or args.arch
+    meta = json.loads(paths.meta.read_text())
+    common = {"arch": args.arch, "name": name, "stages": list(stages), "seed": args.seed,
+              "data_digest": meta["digest"], "train_config": tcfg.to_dict(), "device": device,
+              "command": "chatsearch " + " ".join(sys.argv[1:])}
+    con = Console(stderr=True)
+    net = history = wall = None
+    with Progress(TextColumn("{task.description:<24}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.fields[info]}"), console=con) as prog:
+        task = None
+        for ev in train(paths, tcfg, init_state=init):
+            if ev["event"] == "stage":
+                con.print(f"stage {ev['stage']}: {ev['train_images']} training images, {ev['val_images']} validation")
+            elif ev["event"] == "batch":
+                desc = f"stage {ev['stage']} epoch {ev['epoch']}"
+                if task is None:
+                    task = prog.add_task(desc, total=ev["total"], info="")
+                prog.update(task, description=desc, completed=ev["done"], total=ev["total"])
+            elif ev["event"] == "epoch":
+                prog.update(task, info=f"train {ev['train_nll']:.4f} val {ev['val_nll']:.4f} best {ev['best']:.4f}")
+                con.print(f"  stage {ev['stage']} epoch {ev['epoch']:3d}  train NLL {ev['train_nll']:.4f}  "
+                          f"val NLL {ev['val_nll']:.4f}  lr {ev['lr']:.2g}  {ev['wall_s']:.0f} s")
+            elif ev["event"] == "checkpoint":  # the stage's best so far, resumable with --init
+                ckpt = Path(args.runs or runs_dir()) / f"{name}.stage{ev['stage']}.best.safetensors"
+                save_weights(ev["model"], ckpt, {**common, "stage": ev["stage"], "epoch": ev["epoch"],
+                                                  "val_nll": ev["val_nll"], "history": ev["history"]})
+            elif ev["event"] == "done":
+                net, history, wall = ev["model"], ev["history"], ev["wall_s"]
+    dest = out / f"{name}.safetensors"
+    save_weights(net.cpu(), dest, {**common, "history": history, "wall_time_s": round(wall, 1)},
+                 half=(args.arch == "clgn"))
+    print(f"{name}: trained stages {', '.join(map(str, stages))} in {wall / 60:.1f} min -> {dest}")
+    return dest
+
+
+def add(sub) -> None:
+    t = sub.add_parser("train", help="train or fit a grounder, or the parser's adapter")
+    t.add_argument("--arch", choices=["fplgn", "clgn", "expert", "parser"], default="fplgn",
+                   help="a grounder, or parser: the LoRA adapter of the LLM parser (needs the train extra)")
+    t.add_argument("--stage", choices=["1", "2", "3", "all"], default="all",
+                   help="curriculum stage(s) to train (FP-LGN/C-LGN); a single stage starts from --init or scratch")
+    t.add_argument("--init", default=None, help="start from these weights (a .safetensors file)")
+    t.add_argument("--name", default=None, help="output file name (default: the arch), e.g. fplgn_stage3only")
+    t.add_argument("--epochs", type=int, default=None, help="cap every stage at this many epochs")
+    t.add_argument("--lr", type=float, default=None, help="initial learning rate for every stage trained "
+                   "(default: 1e-3 for stages 1-2, 5e-5 for stage 3)")
+    t.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto")
+    t.add_argument("--runs", default=None, help="directory for checkpoints and the parser's run "
+                   "(default: $CHATSEARCH_RUNS or ./runs)")
+    t.add_argument("--out", default=None, help="where to write the weights/parameters (default: the runs directory)")
+    t.add_argument("--install", action="store_true",
+                   help="also replace the shipped weights/parameters of the installed package with the result")
+    t.add_argument("--crowd", default=None, help="fit on this crowd CSV instead of the simulated training crowd")
+    t.add_argument("--restarts", type=int, default=2, help="expert fit: optimiser starts per relation")
+    t.add_argument("--seed", type=int, default=0)
+    data_args(t)
+    t.set_defaults(func=_train)
