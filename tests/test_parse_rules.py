@@ -90,8 +90,8 @@ def test_dev_set_shape_and_rule_baseline():
     assert sum(bool(r.expected) and any(o.negated for o in r.expected) for r in recs) >= 60
     rep = evaluate_parser(RuleParser(), recs)
     s = rep.summary("rules", None)
-    assert s["n"] == len(recs) and 0 <= s["accuracy"] <= 1 and set(s["field_accuracy"]) == {
-        "target", "relation", "landmark", "negated"}
+    assert s["n"] == len(recs) and set(s["field_accuracy"]) == {"target", "relation", "landmark", "negated"}
+    assert s["accuracy"] >= 0.98  # the baseline's floor on its development set (314 of 315 at 0.3.0)
     assert s["accuracy"] == rep.correct / rep.n and len(rep.failures) == rep.n - rep.correct
 
 
