@@ -64,3 +64,33 @@ def test_console_script_and_module_agree(tmp_path):
         exe = cmd if cmd[0] != "chatsearch" else [str(__import__("pathlib").Path(sys.executable).parent / "chatsearch")]
         r = subprocess.run(exe + ["maps", "show", str(p)], capture_output=True, text=True)
         assert r.returncode == 2 and "not a readable OSM file" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_large_map_is_refused_with_how_to_cut_it_and_the_cut_searches(tmp_path, capsys):
+    from conftest import ROOT
+
+    from chatsearch.world.regions import load_map
+
+    pbf = str(ROOT / "data/osm/Helsinki.osm.pbf")
+    script = tmp_path / "lines.txt"
+    script.write_text("the bag is near building 2\n")
+    args = ["--grounder", "expert", "--parser", "rules", "--script", str(script), "--log", str(tmp_path / "s.jsonl")]
+    assert main(["chat", "--map", pbf, *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "at most 600 m a side" in err[0] and f"chatsearch maps cut {pbf}" in err[0]
+    out = tmp_path / "cut.geojson"
+    assert main(["maps", "cut", pbf, "--around", "building 40", "--size", "200", "--out", str(out)]) == 0
+    m = load_map(str(out))
+    assert m.width == pytest.approx(200) and m.height == pytest.approx(200) and len(m.buildings) >= 1
+    assert main(["chat", "--map", str(out), "--steps", "1", *args]) == 0
+    assert "understood: target bag, relation 'near', landmark building 2" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("extra, msg", [(["--at", "1,2,3"], "give the centre as X,Y"),
+                                        ([], "with --at X,Y (metres) or --around BUILDING"),
+                                        (["--at", "5,5", "--size", "0"], "--size 0"),
+                                        (["--around", "building 999"], "no landmark 'building 999'")])
+def test_maps_cut_bad_input(tmp_path, capsys, extra, msg):
+    assert main(["maps", "cut", "helsinki-paasivuorenkatu", "--out", str(tmp_path / "x.geojson"), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and msg in err[0] and not (tmp_path / "x.geojson").exists()

@@ -46,6 +46,25 @@ def _maps_show(args) -> int:
     return 0
 
 
+def _maps_cut(args) -> int:
+    from chatsearch.world.geojson import save_geojson
+    from chatsearch.world.regions import cut_around, load_map
+
+    at = None
+    if args.at is not None:
+        try:
+            at = tuple(float(v) for v in args.at.split(","))
+            assert len(at) == 2
+        except (ValueError, AssertionError):
+            raise ChatsearchError(f"--at {args.at!r}: give the centre as X,Y in metres, e.g. --at 400,650") from None
+    m = load_map(args.map)
+    region = cut_around(m, args.size, at=at, around=args.around, name=args.name)
+    save_geojson(region, args.out)
+    print(f"{region.name}: {region.width:.0f} m x {region.height:.0f} m, {len(region.buildings)} buildings, "
+          f"{len(region.roads)} road segments -> {args.out} (use it with --map {args.out})")
+    return 0
+
+
 def add(sub) -> None:
     from chatsearch.cli._common import ArgParser
 
@@ -59,4 +78,14 @@ def add(sub) -> None:
                     help="bundled region name or a .geojson/.osm/.osm.pbf file (default: the default region)")
     ms.add_argument("--width", type=int, default=None, help="at most this many columns (default: terminal width)")
     ms.set_defaults(func=_maps_show)
+    mc = msub.add_parser("cut", help="cut a region of a map (e.g. of a large .osm.pbf) into a .geojson to search on")
+    mc.add_argument("map", help="bundled region name or a .geojson/.osm/.osm.pbf file")
+    mc.add_argument("--around", default=None, metavar="BUILDING",
+                    help="centre the region on this building (building N or its OSM name; see `maps show`)")
+    mc.add_argument("--at", default=None, metavar="X,Y", help="or centre it on this point, metres from the "
+                    "map's south-west corner")
+    mc.add_argument("--size", type=float, default=200.0, help="side of the square region in metres (default 200)")
+    mc.add_argument("--name", default=None, help="the region's name (default: the map's name + '-cut')")
+    mc.add_argument("--out", required=True, metavar="FILE.geojson", help="where to write the region")
+    mc.set_defaults(func=_maps_cut)
     maps.set_defaults(func=_maps_list, json=False)

@@ -25,6 +25,21 @@ class ScenarioError(ChatsearchError):
     pass
 
 
+#: the largest map side a search runs on: the belief grid, the cameras' ray tables and the planner
+#: grow with the area (the bundled regions are 200 m a side)
+MAX_SEARCH_SIDE_M = 600.0
+
+
+def check_search_size(m, spec: str | None = None) -> None:
+    """``ScenarioError`` saying how to cut a region when ``m`` (loaded from ``spec``) is too large
+    to search."""
+    if max(m.width, m.height) > MAX_SEARCH_SIDE_M:
+        raise ScenarioError(
+            f"map {m.name!r} is {m.width:.0f} m x {m.height:.0f} m; a search runs on at most "
+            f"{MAX_SEARCH_SIDE_M:.0f} m a side. Cut a region first: `chatsearch maps cut {spec or m.name} --around "
+            "'building 1' --size 200 --out region.geojson` (or --at X,Y in metres), then --map region.geojson")
+
+
 @dataclass(frozen=True)
 class Camera:
     """A fixed security camera: position (metres), heading (degrees, 0 = east, counter-clockwise)."""
@@ -102,6 +117,7 @@ def random_scenario(map_name: str, seed: int, n_cameras: int = N_CAMERAS, camera
     when the map allows); security cameras mounted on building walls (a free cell next to a
     building), each looking away from its wall (+- 60°), with ``camera_range_m`` of range."""
     m = load_map(map_name)
+    check_search_size(m, map_name)
     grid = Grid.for_map(m, SIM_CELL_M)
     blocked = blocked_cells(m, grid)
     rng = np.random.default_rng(seed)

@@ -47,6 +47,29 @@ def cut_region(m: Map, window: tuple[float, float, float, float], name: str) -> 
     )
 
 
+def cut_around(m: Map, size: float, at: tuple[float, float] | None = None, around: str | None = None,
+               name: str | None = None) -> Map:
+    """A ``size`` x ``size`` m region of ``m`` centred on the point ``at`` (metres in ``m``'s
+    frame) or on the building ``around`` (an id such as ``building 12`` or an OSM name), kept
+    inside ``m``'s bounds; ``InvalidInput`` when it holds no whole building."""
+    from chatsearch.errors import InvalidInput
+
+    if not size > 0:
+        raise InvalidInput(f"--size {size}: give the region's side in metres, e.g. --size 200")
+    if (at is None) == (around is None):
+        raise InvalidInput("give the region's centre with --at X,Y (metres) or --around BUILDING, one of them")
+    if around is not None:
+        c = m.building(around).footprint.centroid
+        at = (c.x, c.y)
+    x0 = min(max(at[0] - size / 2, m.bounds[0]), max(m.bounds[2] - size, m.bounds[0]))
+    y0 = min(max(at[1] - size / 2, m.bounds[1]), max(m.bounds[3] - size, m.bounds[1]))
+    window = (x0, y0, min(x0 + size, m.bounds[2]), min(y0 + size, m.bounds[3]))
+    if not count_whole(m, window):
+        raise InvalidInput(f"the {size:g} m region around ({at[0]:.0f}, {at[1]:.0f}) m holds no whole building; "
+                           "move it (--at / --around) or make it larger (--size)")
+    return cut_region(m, window, name or f"{m.name}-cut")
+
+
 def count_whole(m: Map, window) -> int:
     win = box(*window)
     return sum(win.contains(b.footprint) for b in m.buildings)
