@@ -11,10 +11,17 @@
 - ``undo()`` drops the last fused sentence and recomputes the belief from what is left:
   ``posterior ∝ free · Π detections · Π sentences`` (kept as sums of logs, so recomputing is
   one pass, and equal to the sequential updates up to rounding).
+- The conversation (``docs/conversation.md``): a question the operator asks is answered
+  (``SayResult.answer``, worded by ``agent/answers.py`` from the belief, map and record) and
+  never fused; with ``ask="auto"`` ``maybe_ask()`` poses the yes/no question worth most
+  (``agent/questions.py``), at most one open at a time; a short reply ("yes", "no", "not sure")
+  is fused as the question's observation, its negation, or nothing (``/undo`` takes it back).
 - The log (JSONL, one record a line, flushed as written): a ``session`` header, then
-  ``sentence``, ``step``, ``undo`` and ``reset`` records. ``SearchSession.resume`` replays one
-  to the same belief and position (sentences are re-grounded from their logged parse, never
-  re-parsed) and keeps appending to it.
+  ``sentence``, ``step``, ``undo``, ``reset``, ``question`` (the robot asked), ``reply`` (the
+  operator's reply to it, with what was fused) and ``answer`` (the robot's answer to the
+  operator's question) records. ``SearchSession.resume`` replays one to the same belief and
+  position (sentences and replies are re-grounded from their logged facts, never re-parsed) and
+  keeps appending to it. Version 2 logs; version 1 logs (before the conversation) still read.
 """
 
 from __future__ import annotations
@@ -34,7 +41,11 @@ from chatsearch.sim.episode import GOAL_EVERY, POLICIES, STEP_LIMIT, World, need
 from chatsearch.sim.scenario import Scenario
 from chatsearch.vocab import Observation
 
-LOG_VERSION = 1
+LOG_VERSION = 2
+READS_VERSIONS = (1, 2)  # version 1: the same records without question / reply / answer
+ASK_MODES = ("auto", "never")
+QUESTION_TTL = 30  # robot steps after which an unanswered question lapses (the operator ignored it)
+REPLIES = ("yes", "no", "unsure", "sentence", "ignored")
 
 
 class LogError(ChatsearchError):
@@ -52,6 +63,12 @@ class SayResult:
     notes: list[str] = field(default_factory=list)  # what was not used (places off the map, which one?)
     replaces_last: bool = False  # a correction: the last fused sentence is taken back first
     utterance: object = None     # the parser's whole answer (parse.utterance.Utterance), when it gives one
+    about: list[Observation] = field(default_factory=list)  # what a question is about (never fused)
+    answer: str | None = None    # the robot's answer to a question
+    topic: str | None = None     # what that answer is about (agent/answers.py TOPICS)
+    reply: str | None = None     # yes | no | unsure: a short reply to the robot's open question
+    question: object = None      # that question (agent/questions.Question)
+    unseen: bool = False         # a first "not sure": fused as "the target is in no camera's view"
 
 
 class SessionLog:
@@ -77,7 +94,7 @@ class SessionLog:
         self._f.close()
 
 
-RECORD_TYPES = ("session", "sentence", "step", "undo", "reset")
+RECORD_TYPES = ("session", "sentence", "step", "undo", "reset", "question", "reply", "answer")
 
 
 def read_log(path: str | Path) -> tuple[dict, list[dict]]:
@@ -123,8 +140,11 @@ def _check_record(rec: dict, first: bool) -> None:
     if first != (rec["type"] == "session"):
         raise ValueError("a log starts with one session record" if first else "a second session header")
     if rec["type"] == "session":
-        if rec.get("version") != LOG_VERSION:
-            raise ValueError(f"log version {rec.get('version')!r}, this chatsearch reads {LOG_VERSION}")
+        if rec.get("version") not in READS_VERSIONS:
+            raise ValueError(f"log version {rec.get('version')!r}, this chatsearch reads "
+                             + " and ".join(str(v) for v in READS_VERSIONS))
+        if rec.get("ask", "never") not in ASK_MODES:
+            raise ValueError(f"ask {rec.get('ask')!r} is not one of {', '.join(ASK_MODES)}")
         Scenario.from_dict(rec["scenario"])
         eps = _want(rec["epsilon"], (int, float), "epsilon")
         if not 0.0 <= eps <= 1.0:
@@ -137,6 +157,19 @@ def _check_record(rec: dict, first: bool) -> None:
         _want(rec["text"], str, "text")
         _want(rec["fused"], bool, "fused")
         [Observation.from_dict(o) for o in _want(rec["observations"], list, "observations")]
+    elif rec["type"] == "question":
+        from chatsearch.agent.questions import Question
+
+        q = _want(rec["question"], dict, "question")
+        _want(q["gain"], (int, float), "gain"), _want(q["step"], int, "step")
+        Question.from_dict(q)
+    elif rec["type"] == "reply":
+        _want(rec["text"], str, "text"), _want(rec["fused"], bool, "fused")
+        if rec["reply"] not in REPLIES:
+            raise ValueError(f"reply {rec['reply']!r} is not one of {', '.join(REPLIES)}")
+        [Observation.from_dict(o) for o in _want(rec["observations"], list, "observations")]
+    elif rec["type"] == "answer":
+        _want(rec["question"], str, "question"), _want(rec["text"], str, "text"), _want(rec["topic"], str, "topic")
     elif rec["type"] == "step":
         _want(rec["step"], int, "step"), _want(rec["detected"], bool, "detected")
         for key in ("cell", "to"):
@@ -150,6 +183,8 @@ class _Sentence:
     observations: list[Observation]
     log_l: np.ndarray  # log of the epsilon-mixed joint likelihood
     raw: np.ndarray    # the grounder's joint likelihood (negation applied), for /why
+    reply: bool = False  # a reply to the robot's question, not a sentence of the operator's own
+    unseen: bool = False  # a "not sure": the target is in no camera's view (questions.py)
 
 
 class SearchSession:
@@ -157,13 +192,19 @@ class SearchSession:
 
     def __init__(self, scenario: Scenario, parser, grounder, *, epsilon: float = 0.05, policy: str = "mass",
                  seed: int = 0, target: str = "bag", detector: Detector = Detector(),
-                 log: SessionLog | None = None, world: World | None = None):
+                 log: SessionLog | None = None, world: World | None = None, ask: str = "never",
+                 ask_score: str = "steps", ask_threshold: float | None = None):
         from chatsearch.parse.base import ParseContext
 
         if policy not in POLICIES:
             raise ChatsearchError(f"unknown policy {policy!r}; use one of {', '.join(POLICIES)}")
         self.scenario, self.parser, self.grounder = scenario, parser, grounder
+        if ask not in ASK_MODES:
+            raise ChatsearchError(f"--ask {ask}: use one of {', '.join(ASK_MODES)}")
         self.epsilon, self.policy, self.seed, self.target = epsilon, policy, seed, target
+        self.ask, self.ask_score, self.ask_threshold = ask, ask_score, ask_threshold
+        self._chooser = None
+        self._places = None
         self.world = world or World(scenario, detector)
         self.ctx = ParseContext.from_map(self.world.map, (target,))
         self.log = log
@@ -183,11 +224,16 @@ class SearchSession:
         self._log_det = np.zeros(self.world.grid.shape)
         self._goal_step = -GOAL_EVERY
         self._replan = True
+        self.seen_step = np.full(self.world.grid.shape, -1, dtype=np.int64)  # the last step the robot saw a cell
+        self.seen_first = np.full(self.world.grid.shape, -1, dtype=np.int64)
+        self.open_question = None  # agent.questions.Question: at most one at a time
+        self.asked: list[Observation] = []  # every question asked (never asked twice)
 
     def header(self) -> dict:
         return {"type": "session", "version": LOG_VERSION, "scenario": self.scenario.to_dict(),
                 "epsilon": self.epsilon, "policy": self.policy, "seed": self.seed, "target": self.target,
                 "parser": getattr(self.parser, "name", "?"), "grounder": getattr(self.grounder, "name", "?"),
+                "ask": self.ask,
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
 
     def _write(self, rec: dict) -> None:
@@ -220,26 +266,107 @@ class SearchSession:
         b = self.world.map.buildings[0]
         observation_likelihood(self.grounder, Observation(self.target, "near", b.id), self.world.map, self.world.grid)
         self.parser.parse(f"the {self.target} is near {b.id}", self.ctx)  # an LLM parser fills its prompt cache
+        if self.ask == "auto":
+            self.chooser().warm_up()  # every candidate question grounded once: choosing is then fast
         return time.perf_counter() - t0
 
     # -- the operator ----------------------------------------------------------------------
     def say(self, text: str) -> SayResult:
-        """Parse, ground and fuse one sentence; nothing is fused when anything fails."""
+        """Parse, ground and fuse one sentence; nothing is fused when anything fails. A question
+        is answered (``answer``); a short reply to the robot's open question is fused as its
+        observation (yes), its negation (no) or nothing (not sure)."""
         return self.fuse(self.interpret(text))
+
+    # -- the conversation ----------------------------------------------------------------
+    def chooser(self):
+        """The question chooser of this world (``agent/questions.py``); it grounds with the
+        fitted expert when it loads (fast), else with the session's grounder."""
+        if self._chooser is None:
+            from chatsearch.agent.questions import QuestionChooser
+
+            g = self.grounder
+            if getattr(g, "name", "") != "expert":
+                try:
+                    from chatsearch.ground.expert import ExpertGrounder
+
+                    g = ExpertGrounder.load()
+                except ChatsearchError:
+                    pass
+            self._chooser = QuestionChooser(self.world.map, self.world.grid, self.world.reachable, g,
+                                            target=self.target, camera_views=self.world.camera_views,
+                                            epsilon=self.epsilon, score=self.ask_score, threshold=self.ask_threshold)
+        return self._chooser
+
+    def places(self):
+        if self._places is None:
+            from chatsearch.agent.answers import Places
+
+            self._places = Places(self.world.map, self.world.grid, self.world.reachable)
+        return self._places
+
+    def maybe_ask(self, force: bool = False):
+        """Pose the question worth most now (``ask="auto"``, none open, not found), log it and
+        return it; None when none is worth asking."""
+        if self.open_question is not None or self.found or self.step >= STEP_LIMIT:
+            return None
+        if self.ask != "auto" and not force:
+            return None
+        ch = self.chooser()
+        ch.unseen_fused = any(x.unseen for x in self.sentences)
+        q = ch.choose(self.belief.posterior, self.cell, self.asked, self.step, force=force)
+        if q is not None:
+            self.open_question = q
+            self.asked.append(q.observation)
+            self._write({"type": "question", "question": q.to_dict()})
+        return q
+
+    def _close_question(self, reply: str, text: str = "", obs=(), fused: bool = False, error=None,
+                        unseen: bool = False) -> None:
+        q, self.open_question = self.open_question, None
+        self._write({"type": "reply", "text": text, "reply": reply, "question": q.text if q else "",
+                     "observations": [o.to_dict() for o in obs], "fused": fused, "error": error,
+                     **({"unseen": True} if unseen else {})})
 
     def interpret(self, text: str) -> SayResult:
         """Parse only (nothing changes yet): the observations, or why there are none. A question,
         command or remark is never fused; a correction replaces the last fused sentence."""
         from dataclasses import replace
 
+        from chatsearch.agent.answers import looks_like_question, short_reply
+
         t0 = time.perf_counter()
         res = SayResult(text)
+        q = self.open_question
+        short = short_reply(text) if q is not None else None
+        if short is not None:  # resolved against the open question here, never by the parser
+            kind, rest = short
+            res.kind, res.reply, res.question = "reply", kind, q
+            o = q.observation
+            res.observations = [] if kind == "unsure" else [o if kind == "yes" else
+                                                            Observation(o.target, o.relation, o.landmark, True)]
+            res.unseen = kind == "unsure" and not any(x.unseen for x in self.sentences)
+            if rest:  # "no, it's behind 4": the rest is read as a sentence too
+                more = self.interpret_plain(rest)
+                if more.kind == "observation":
+                    res.observations += [x for x in more.observations if x not in res.observations]
+                res.notes += [n for n in more.notes if "nothing fused" not in n]
+            res.seconds = time.perf_counter() - t0
+            return res
         prev = self.sentences[-1].observations if self.sentences else []
         try:
-            if hasattr(self.parser, "parse_utterance"):
+            if not hasattr(self.parser, "parse_utterance") and looks_like_question(text):
+                res.kind = "question"  # a parser without utterance kinds: a question is never fused
+                res.notes = ["that is a question, not a report: nothing fused"]
+                try:
+                    res.about = self.ctx.canonical_observations(self.parser.parse(text, self.ctx))
+                except ChatsearchError:
+                    res.about = []
+                obs = []
+            elif hasattr(self.parser, "parse_utterance"):
                 ctx = replace(self.ctx, last_landmark=prev[-1].landmark if prev else None)
                 u = self.parser.parse_utterance(text, ctx)
                 res.utterance, res.kind, res.notes = u, u.kind, u.notes()
+                res.about = self.ctx.canonical_observations(u.about)
                 obs = u.fusable(prev)
                 res.replaces_last = u.kind == "correction" and bool(self.sentences) and (u.retract or (
                     bool(u.corrections) and obs != prev))
@@ -258,9 +385,19 @@ class SearchSession:
         res.seconds = time.perf_counter() - t0
         return res
 
+    def interpret_plain(self, text: str) -> SayResult:
+        """``interpret`` ignoring any open question."""
+        q, self.open_question = self.open_question, None
+        try:
+            return self.interpret(text)
+        finally:
+            self.open_question = q
+
     def fuse(self, res: SayResult) -> SayResult:
         """Ground and fuse what ``interpret`` understood (unless it failed); log the sentence."""
         t0 = time.perf_counter()
+        if res.kind == "reply":
+            return self._fuse_reply(res, t0)
         self.said += 1
         if res.error is None:
             try:
@@ -280,22 +417,57 @@ class SearchSession:
                 res.fused = True
             except ChatsearchError as e:  # ZeroEvidence, or a grounder that cannot serve this map
                 res.error = str(e)
-        res.seconds += time.perf_counter() - t0
         self.last = res
         self._write({"type": "sentence", "text": res.text, "observations": [o.to_dict() for o in res.observations],
                      "fused": res.fused and bool(res.observations), "error": res.error, "kind": res.kind,
                      **({"notes": res.notes} if res.notes else {})})
+        if res.kind == "question":
+            from chatsearch.agent.answers import answer
+
+            res.topic, res.answer = answer(self, res.text, res.about)
+            self._write({"type": "answer", "question": res.text, "topic": res.topic, "text": res.answer})
+        elif res.kind in ("observation", "correction") and self.open_question is not None and res.fused:
+            self._close_question("sentence", res.text)  # answered in a sentence of its own (fused above)
+        res.seconds += time.perf_counter() - t0
         return res
 
-    def _fuse(self, text: str, obs: list[Observation]) -> None:
+    def _fuse_reply(self, res: SayResult, t0: float) -> SayResult:
+        """Fuse a short reply to the open question; log it as a ``reply`` record."""
+        if res.observations or res.unseen:
+            try:
+                self._fuse(res.text, res.observations, reply=True, unseen=res.unseen)
+                res.fused = True
+            except ChatsearchError as e:
+                res.error = str(e)
+        else:
+            res.fused = False
+        self._close_question(res.reply, res.text, res.observations, res.fused, res.error,
+                             unseen=res.unseen and res.fused)
+        res.seconds += time.perf_counter() - t0
+        self.last = res
+        return res
+
+    def expire_question(self) -> bool:
+        """The open question lapses once the robot moved ``QUESTION_TTL`` steps since it asked."""
+        q = self.open_question
+        if q is not None and self.step - q.step >= QUESTION_TTL:
+            self._close_question("ignored")
+            return True
+        return False
+
+    def _fuse(self, text: str, obs: list[Observation], reply: bool = False, unseen: bool = False) -> None:
         from chatsearch.ground.base import observation_likelihood
 
         Ls = [observation_likelihood(self.grounder, o, self.world.map, self.world.grid) for o in obs]
+        if unseen:
+            from chatsearch.agent.questions import unseen_likelihood
+
+            Ls.append(unseen_likelihood(self.world.camera_views, self.world.grid.shape))
         mixed = human_likelihood(Ls, self.epsilon)
         self.belief.update(mixed)  # raises ZeroEvidence before anything changes
         with np.errstate(divide="ignore"):
             log_l = np.log(mixed)
-        self.sentences.append(_Sentence(text, obs, log_l, np.prod(Ls, axis=0)))
+        self.sentences.append(_Sentence(text, obs, log_l, np.prod(Ls, axis=0), reply, unseen))
         self._replan = True
 
     def undo(self) -> _Sentence | None:
@@ -330,6 +502,7 @@ class SearchSession:
             if self.found or self.step >= STEP_LIMIT:
                 return
             self._one_step(None)
+            self.expire_question()
             yield self.step
 
     def _one_step(self, replay: dict | None) -> None:
@@ -341,6 +514,8 @@ class SearchSession:
                     raise ValueError(f"{key} {[r, c]} is not a free cell of this map")
             self.cell = (int(replay["cell"][0]), int(replay["cell"][1]))
         view = w.view(self.cell)
+        self.seen_step[view] = self.step
+        self.seen_first[view & (self.seen_first < 0)] = self.step
         if view[w.target_cell]:
             self.found = True
             return
@@ -391,7 +566,7 @@ class SearchSession:
                            f"--grounder {logged} so the replay reaches the same belief")
         scen = Scenario.from_dict(header["scenario"])
         s = cls(scen, parser, grounder, epsilon=float(header["epsilon"]), policy=str(header["policy"]),
-                seed=int(header["seed"]), target=str(header.get("target", "bag")))
+                seed=int(header["seed"]), target=str(header.get("target", "bag")), ask=str(header.get("ask", "never")))
         for n, rec in enumerate(recs, 2):
             t = rec["type"]
             if t == "sentence":
@@ -414,6 +589,20 @@ class SearchSession:
                     s._recompute()
             elif t == "reset":
                 s._clear()
+            elif t == "question":
+                from chatsearch.agent.questions import Question
+
+                q = Question.from_dict(rec["question"])
+                s.open_question = q
+                s.asked.append(q.observation)
+            elif t == "reply":
+                s.open_question = None
+                obs = [Observation.from_dict(o) for o in rec["observations"]]
+                if rec["fused"]:
+                    try:
+                        s._fuse(rec["text"], obs, reply=True, unseen=bool(rec.get("unseen", False)))
+                    except (ChatsearchError, ValueError) as e:
+                        raise LogError(f"{path} line {n}: cannot replay the reply {rec['text']!r} ({e})") from None
         s._replan = True  # the replay applied every update in order: the belief is the original's
         s.log = log
         return s

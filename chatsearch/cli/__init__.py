@@ -5,7 +5,12 @@ traceback), 130 interrupted."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+
+# numpy's BLAS threads spin on every core for small matrix products (the robot's question scoring,
+# the filter): on a busy machine one thread is several times faster. Set before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from chatsearch.cli._common import ArgParser
 from chatsearch.errors import ChatsearchError

@@ -21,6 +21,8 @@ def _chat(args) -> int:
     from chatsearch.world.regions import DEFAULT_MAP
 
     check_session_args(args)
+    args.ask_given = args.ask is not None
+    args.ask = args.ask or "auto"
     if args.script and args.script != "-":
         try:
             lines = open(args.script, encoding="utf-8", errors="replace").read().splitlines()
@@ -33,6 +35,8 @@ def _chat(args) -> int:
     log_path = args.log or args.resume or str(cache_dir() / "sessions" / _time.strftime("chat-%Y%m%d-%H%M%S.jsonl"))
     if args.resume:  # a new log starts with everything the old one holds
         session = SearchSession.resume_into(args.resume, log_path, parser, grounder)
+        if args.ask_given:
+            session.ask = args.ask
     else:
         spec = args.map or DEFAULT_MAP
         if Path(spec).is_file():  # the log names the file so a resume elsewhere finds it
@@ -40,7 +44,7 @@ def _chat(args) -> int:
         log = SessionLog(log_path)
         scen = random_scenario(spec, args.seed)
         session = SearchSession(scen, parser, grounder, epsilon=args.epsilon, policy=args.policy, seed=args.seed,
-                                log=log)
+                                log=log, ask=args.ask)
         log.write(session.header())
     interactive = lines is None and args.script != "-" and sys.stdin.isatty()
     con = Console()
@@ -126,3 +130,6 @@ def chat_args(ch) -> None:
     ch.add_argument("--resume", default=None, metavar="FILE.jsonl", help="replay this log and go on appending to it")
     ch.add_argument("--steps", type=int, default=10, help="robot steps after each fused sentence (default 10)")
     ch.add_argument("--epsilon", type=float, default=0.05, help="human reliability mixing (default 0.05)")
+    ch.add_argument("--ask", default=None, choices=["auto", "never"],
+                    help="auto (default): the robot asks a yes/no question when the steps it expects the answer "
+                         "to save are enough; never: it only answers (with --resume: the log's setting)")

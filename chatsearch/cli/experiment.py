@@ -26,7 +26,8 @@ def _experiment(args) -> int:
     cfg = ExperimentConfig(scenarios=args.scenarios, modes=tuple(args.modes), step_limit=args.step_limit,
                            parser=args.parser, grounder=grounder, epsilon=args.epsilon, seed=args.seed,
                            policy=args.policy, cameras=args.cameras, tpr=args.tpr, tnr=args.tnr,
-                           scenario_file=args.scenario_file)
+                           scenario_file=args.scenario_file, ask_score=args.ask_score,
+                           ask_threshold=args.ask_threshold, ask_gap=args.ask_gap, ask_delay=args.ask_delay)
     results = None
     with RichProgress() as prog:
         for ev in run_experiment(cfg, workers=args.workers, ray_address=args.ray):
@@ -35,6 +36,22 @@ def _experiment(args) -> int:
             else:
                 results = ev["results"]
     summary = summarize(cfg, results)
+    if args.dialogues:  # the questions asked and the answers given, one line per scenario (SIMULATED)
+        from pathlib import Path
+
+        from chatsearch.sim.episode import ASK_MODES
+
+        try:
+            with open(Path(args.dialogues), "w", encoding="utf-8") as f:
+                for r in results:
+                    for m in cfg.modes:
+                        if m in ASK_MODES:
+                            f.write(json.dumps({"scenario": r["scenario"], "map": r["map"], "mode": m,
+                                                "steps": r[m]["steps"], "dialogue": r[m].get("dialogue", []),
+                                                "note": "simulated operator"}) + "\n")
+        except OSError as e:
+            raise ChatsearchError(f"cannot write --dialogues {args.dialogues}: {e.strerror or e}") from None
+        summary["dialogues"] = str(args.dialogues)
     limits = np.linspace(0, cfg.step_limit, 101)
     curves = {m: (limits, success_curve(results, m, limits)) for m in cfg.modes}
     if args.png:
@@ -59,6 +76,10 @@ def _experiment(args) -> int:
         t.add_row(m, f"{v['mean_steps']:.0f}", f"{v['sd_steps']:.0f}", f"{v['success_rate']:.0%}",
                   str(v["sentences"]), str(v["parse_errors"]))
     con.print(t)
+    for m, v in summary["modes"].items():
+        if "questions" in v:
+            con.print(f"{m}: {v['questions_per_scenario']:.1f} questions per scenario ({v['questions']} in all); "
+                      f"answered {v['replies']}; {v['not_sure_share']:.0%} \"not sure\" (SIMULATED operator)")
     con.print(line_plot(curves, width=min(70, con.width - 10), y_label="success rate", x_label="step limit"))
     for k, v in summary["tests"].items():
         con.print(f"{k.replace('_vs_', ' vs ')}: paired t p = {v['p']:.2g}, Wilcoxon p = {v['p_wilcoxon']:.2g}")
@@ -72,7 +93,10 @@ def add(sub) -> None:
     ex.add_argument("--scenarios", type=int, default=None, help="how many (default 150, or all of --scenario-file)")
     ex.add_argument("--scenario-file", default=None, metavar="FILE.json",
                     help="run these scenarios (a JSON list of scenario records) instead of random ones")
-    ex.add_argument("--modes", nargs="+", default=["human-robot", "robot-only", "human-only", "uninformed"])
+    from chatsearch.sim.episode import ALL_MODES
+
+    ex.add_argument("--modes", nargs="+", default=list(ALL_MODES), choices=list(ALL_MODES),
+                    help="modes to run (default all; human-robot-ask: the robot also asks the simulated operator)")
     ex.add_argument("--workers", type=int, default=1)
     ex.add_argument("--step-limit", type=int, default=10_000)
     ex.add_argument("--parser", default="rules", choices=registry.names("parser"),
@@ -87,6 +111,15 @@ def add(sub) -> None:
     ex.add_argument("--tnr", type=float, default=0.8, help="detector true-negative rate")
     ex.add_argument("--ray", default=None, metavar="ADDRESS",
                     help="run scenarios as Ray tasks on this cluster (ray://HOST:10001, auto) or 'local'")
+    ex.add_argument("--ask-score", default="steps", choices=["steps", "eig"],
+                    help="human-robot-ask: score questions by expected steps saved (default) or expected "
+                         "information gain")
+    ex.add_argument("--ask-threshold", type=float, default=None,
+                    help="human-robot-ask: the score a question needs (default 0.3 steps / 0.05 bits)")
+    ex.add_argument("--ask-gap", type=int, default=5, help="human-robot-ask: fewest steps between questions")
+    ex.add_argument("--ask-delay", type=int, default=3, help="human-robot-ask: steps the operator takes to answer")
+    ex.add_argument("--dialogues", default=None, metavar="FILE.jsonl",
+                    help="write the questions asked and answers given, one line per scenario")
     ex.add_argument("--json", action="store_true")
     ex.add_argument("--png", default=None, metavar="FILE")
     ex.set_defaults(func=_experiment)

@@ -17,7 +17,8 @@ Goal rules (``policy``):
   belief makes it a sweep of the nearest unsearched space; a concentrated one, a dash to it.
   The goal cell is in view on arrival, so its mass always falls: the robot cannot park.
 
-Modes: ``human-robot`` (both fused), ``robot-only``, ``human-only`` (detections are not fused;
+Modes: ``human-robot`` (both fused), ``human-robot-ask`` (as human-robot, and the robot asks the
+operator yes/no questions worth asking: the ``ask`` callback, ``sim.operator.Asker``), ``robot-only``, ``human-only`` (detections are not fused;
 the robot still moves and can find the target by seeing it), ``uninformed`` (nothing fused:
 the robot sweeps the map: it heads for the nearest (straight-line) free cell it has not yet
 seen and keeps that goal until it has seen it).
@@ -40,6 +41,8 @@ from chatsearch.world.regions import load_map
 from chatsearch.world.types import Grid
 
 MODES = ("human-robot", "robot-only", "human-only", "uninformed")
+ASK_MODES = ("human-robot-ask",)  # the robot also asks (docs/conversation.md)
+ALL_MODES = MODES + ASK_MODES
 STEP_LIMIT = 10_000
 REPLAN_M = 3.0  # re-plan when the goal moved more than this (metres)
 POLICIES = ("map", "mass")
@@ -100,13 +103,16 @@ class World:
 
 def run_episode(world: World, mode: str, rng: np.random.Generator,
                 speak: Callable[[World, int, Belief], list] | None = None,
-                step_limit: int = STEP_LIMIT, epsilon: float = 0.05, policy: str = "map") -> EpisodeResult:
+                step_limit: int = STEP_LIMIT, epsilon: float = 0.05, policy: str = "map",
+                ask: Callable | None = None) -> EpisodeResult:
     """Run until the target is in view or ``step_limit``. ``speak(world, step, belief)`` returns
     the likelihood arrays of what the simulated operator says this step (``[]`` when silent);
     it may offer ``next_turn(step)``, the next step at which it could speak, so a robot with
-    nothing to do (human-only, parked at its goal) skips the silent steps in between."""
-    if mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r}; use one of {', '.join(MODES)}")
+    nothing to do (human-only, parked at its goal) skips the silent steps in between.
+    ``ask(world, step, belief, cell)`` (mode ``human-robot-ask``) may pose the robot's question
+    and returns the likelihood arrays of the answers that arrive this step."""
+    if mode not in ALL_MODES:
+        raise ValueError(f"unknown mode {mode!r}; use one of {', '.join(ALL_MODES)}")
     if policy not in POLICIES:
         raise ValueError(f"unknown policy {policy!r}; use one of {', '.join(POLICIES)}")
     belief = Belief(world.reachable)  # the target is somewhere the robot can get to
@@ -115,8 +121,8 @@ def run_episode(world: World, mode: str, rng: np.random.Generator,
     path: list = []
     goal = None
     res = EpisodeResult(world.scenario.seed, mode, 0, False)
-    uses_robot = mode in ("human-robot", "robot-only")
-    uses_human = mode in ("human-robot", "human-only")
+    uses_robot = mode in ("human-robot", "robot-only", "human-robot-ask")
+    uses_human = mode in ("human-robot", "human-only", "human-robot-ask")
     next_turn = getattr(speak, "next_turn", None)
     step, last_goal_step = 0, -GOAL_EVERY
     while True:
@@ -136,6 +142,13 @@ def run_episode(world: World, mode: str, rng: np.random.Generator,
                 pass
         if uses_human and speak is not None:
             for L in speak(world, step, belief):
+                try:
+                    belief.human_update([L], epsilon)
+                    changed = True
+                except ZeroEvidence:
+                    pass
+        if mode in ASK_MODES and ask is not None:
+            for L in ask(world, step, belief, cell):
                 try:
                     belief.human_update([L], epsilon)
                     changed = True

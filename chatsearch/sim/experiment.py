@@ -19,17 +19,17 @@ from scipy import stats
 from chatsearch.errors import ChatsearchError
 from chatsearch.paths import cache_dir
 from chatsearch.fusion.detector import Detector
-from chatsearch.sim.episode import MODES, POLICIES, STEP_LIMIT, World, run_episode
+from chatsearch.sim.episode import ALL_MODES, ASK_MODES, POLICIES, STEP_LIMIT, World, run_episode
 from chatsearch.sim.scenario import N_CAMERAS, random_scenario
 from chatsearch.world.regions import list_regions
 
-EXPERIMENT_VERSION = 5  # +1 whenever a result would change for the same config (5: LGN views)
+EXPERIMENT_VERSION = 6  # +1 whenever a result would change for the same config (6: a mode's seed is its place in MODES)
 
 
 @dataclass(frozen=True)
 class ExperimentConfig:
     scenarios: int = 150
-    modes: tuple[str, ...] = MODES
+    modes: tuple[str, ...] = ALL_MODES
     step_limit: int = STEP_LIMIT
     parser: str = "rules"
     grounder: str = "fplgn"
@@ -41,15 +41,27 @@ class ExperimentConfig:
     tpr: float = 0.8
     tnr: float = 0.8
     scenario_file: str | None = None  # run these scenarios (a JSON list) instead of random ones
+    ask_score: str = "steps"          # human-robot-ask: how questions are scored (steps | eig)
+    ask_threshold: float | None = None  # ... the score a question needs (None: the score's default)
+    ask_gap: int = 5                  # ... fewest steps between two questions
+    ask_delay: int = 3                # ... steps the simulated operator takes to answer
 
     def __post_init__(self):
         from chatsearch.settings import check
 
         check(scenarios=self.scenarios, seed=self.seed, interval=self.interval, cameras=self.cameras,
               step_limit=self.step_limit, epsilon=self.epsilon, tpr=self.tpr, tnr=self.tnr)
-        bad = [m for m in self.modes if m not in MODES]
+        bad = [m for m in self.modes if m not in ALL_MODES]
         if bad:
-            raise ChatsearchError(f"unknown mode(s) {', '.join(bad)}; use: {', '.join(MODES)}")
+            raise ChatsearchError(f"unknown mode(s) {', '.join(bad)}; use: {', '.join(ALL_MODES)}")
+        from chatsearch.agent.questions import SCORES
+
+        if self.ask_score not in SCORES:
+            raise ChatsearchError(f"--ask-score {self.ask_score}: use one of {', '.join(SCORES)}")
+        if self.ask_gap < 1 or self.ask_delay < 0:
+            raise ChatsearchError("--ask-gap needs 1 or more steps and --ask-delay 0 or more")
+        if self.ask_threshold is not None and not np.isfinite(self.ask_threshold):
+            raise ChatsearchError(f"--ask-threshold {self.ask_threshold}: give a finite number")
         if self.policy not in POLICIES:
             raise ChatsearchError(f"--policy {self.policy}: use one of {', '.join(POLICIES)}")
 
@@ -61,6 +73,8 @@ class ExperimentConfig:
 
         parser, grounder = _parts(self)
         d["parts"] = {"parser": fingerprint(parser), "grounder": fingerprint(grounder)}
+        if any(m in ASK_MODES for m in self.modes):
+            d["parts"]["chooser"] = fingerprint(_chooser_grounder())
         if self.scenario_file:  # keyed by the file's content, not its name
             d["scenario_file"] = [s.to_dict() for s in _file_scenarios(self.scenario_file)]
         return hashlib.sha256(json.dumps({**d, "v": EXPERIMENT_VERSION}, sort_keys=True).encode()).hexdigest()[:12]
@@ -109,11 +123,20 @@ def _parts(cfg: ExperimentConfig):
     return _PARTS[key]
 
 
+def _chooser_grounder():
+    """The grounder the robot scores its questions with: the fitted expert (fast), loaded once."""
+    if "chooser" not in _PARTS:
+        from chatsearch.ground.base import get_grounder
+
+        _PARTS["chooser"] = get_grounder("expert")
+    return _PARTS["chooser"]
+
+
 def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
     """Every mode of scenario ``index``: {"scenario", "map", mode: {"steps", "found", ...}}.
     Runs torch on one thread wherever it runs (in-process, pool, Ray), so a learned grounder
     gives bit-identical likelihoods and the cached results never depend on the worker."""
-    from chatsearch.sim.operator import SimulatedOperator, Speaker
+    from chatsearch.sim.operator import Asker, SimulatedOperator, Speaker
 
     regions = list_regions()
     scen = (_file_scenarios(cfg.scenario_file)[index] if cfg.scenario_file else
@@ -121,16 +144,25 @@ def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
     world = World(scen, Detector(tpr=cfg.tpr, tnr=cfg.tnr))
     out = {"scenario": index, "map": scen.map_name}
     said_yes: dict = {}  # the operator's judgements on this map, shared by its two modes
-    for mi, mode in enumerate(cfg.modes):
-        speaker = None
-        if mode in ("human-robot", "human-only"):
+    for mode in cfg.modes:
+        # a mode's detector draws never depend on which other modes run; human-robot-ask draws the
+        # same readings as human-robot (common random numbers: the pair differs only by the asking)
+        mi = ALL_MODES.index("human-robot" if mode in ASK_MODES else mode)
+        speaker = asker = None
+        if mode in ("human-robot", "human-only", "human-robot-ask"):
             parser, grounder = _parts(cfg)
-            speaker = Speaker(SimulatedOperator.sample(scen.seed, interval=cfg.interval, cache=said_yes), parser, grounder)
+            op = SimulatedOperator.sample(scen.seed, interval=cfg.interval, cache=said_yes)
+            speaker = Speaker(op, parser, grounder)
+            if mode in ASK_MODES:
+                asker = Asker(op, parser, grounder, _chooser_grounder(), score=cfg.ask_score,
+                              threshold=cfg.ask_threshold, gap=cfg.ask_gap, delay=cfg.ask_delay, epsilon=cfg.epsilon)
         res = run_episode(world, mode, np.random.default_rng([scen.seed, mi]), speak=speaker,
-                          step_limit=cfg.step_limit, epsilon=cfg.epsilon, policy=cfg.policy)
+                          step_limit=cfg.step_limit, epsilon=cfg.epsilon, policy=cfg.policy, ask=asker)
         out[mode] = {"steps": res.steps, "found": res.found,
                      "sentences": len(speaker.transcript) if speaker else 0,
-                     "parse_errors": speaker.parse_errors if speaker else 0}
+                     "parse_errors": (speaker.parse_errors if speaker else 0) + (asker.parse_errors if asker else 0)}
+        if asker is not None:  # the questions asked and the answers given (SIMULATED operator)
+            out[mode].update(questions=len(asker.dialogue), replies=dict(asker.replies), dialogue=asker.dialogue)
     world.map._cache.clear()  # the map is shared across scenarios: drop this one's grounder caches
     return out
 
@@ -221,6 +253,14 @@ def summarize(cfg: ExperimentConfig, results: list[dict]) -> dict:
                     "success_rate": float(found.mean()),
                     "sentences": int(sum(r[m]["sentences"] for r in results)),
                     "parse_errors": int(sum(r[m]["parse_errors"] for r in results))}
+        if m in ASK_MODES:
+            q = np.array([r[m].get("questions", 0) for r in results], float)
+            unsure = sum(r[m].get("replies", {}).get("unsure", 0) for r in results)
+            modes[m].update(questions=int(q.sum()), questions_per_scenario=float(q.mean()),
+                            sd_questions=float(q.std(ddof=1)) if len(results) > 1 else 0.0,
+                            replies={k: int(sum(r[m].get("replies", {}).get(k, 0) for r in results))
+                                     for k in ("yes", "no", "unsure", "sentence")},
+                            not_sure_share=float(unsure / q.sum()) if q.sum() else 0.0)
     tests = {}
     if len(results) > 1:
         for a, b in combinations(cfg.modes, 2):
@@ -231,6 +271,8 @@ def summarize(cfg: ExperimentConfig, results: list[dict]) -> dict:
     return {"scenarios": len(results), "step_limit": cfg.step_limit, "modes": modes, "tests": tests,
             "parser": cfg.parser, "grounder": cfg.grounder, "epsilon": cfg.epsilon, "policy": cfg.policy,
             "cameras": cfg.cameras, "tpr": cfg.tpr, "tnr": cfg.tnr,
+            **({"ask": {"score": cfg.ask_score, "threshold": cfg.ask_threshold, "gap": cfg.ask_gap,
+                        "delay": cfg.ask_delay}} if any(m in ASK_MODES for m in cfg.modes) else {}),
             "note": "simulated operator and simulated search world"}
 
 

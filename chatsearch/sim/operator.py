@@ -17,6 +17,16 @@ evidence), so once it has said everything it can, it falls silent.
 The observation is then written as text with a mix of phrasings (83 % subject-predicate, 17 %
 existential, about 30 % passive), "is" contracted to "'s" about half the time, and a typo in
 about a third of sentences; the text goes through the real parser, so parse errors count.
+
+Asked a yes/no question by the robot ("Is the bag near building 7?", mode ``human-robot-ask``:
+``Asker``), the **simulated** operator answers from the camera feeds with the same reliability
+model as its reports: when a camera sees the target, "yes" if it would say the relation holds
+there (its probability > 0.5), else "no"; when none does, "no" if the cameras together show at
+least 80 % of the region where it would say yes (``MIN_VIEW_FRACTION``, as for a negative
+report), else "not sure". It types the answer ``ANSWER_DELAY`` steps later, as a short reply
+("yes", "nope", "not sure", ...) or, one time in five, as a full sentence (``render``); short
+replies are resolved against the open question by ``chatsearch.agent.answers.short_reply`` (the
+chat's code), full sentences go through the parser.
 """
 
 from __future__ import annotations
@@ -24,6 +34,8 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from chatsearch.agent.answers import short_reply
+from chatsearch.agent.questions import SCORES, QuestionChooser, unseen_likelihood
 from chatsearch.lab.crowd import Annotator, population, small_concave
 from chatsearch.ground.geometry import LandmarkFeatures
 from chatsearch.vocab import Observation
@@ -32,6 +44,20 @@ SAY_RELATIONS = ("near", "next to", "by", "in front of", "behind", "across from"
                  "east of", "west of", "at", "around")
 MIN_VIEW_FRACTION = 0.8  # a negative report needs this share of the relation's region in view
 PASSIVE_VERBS = ("left", "dropped", "spotted", "seen", "placed", "put")
+ANSWER_DELAY = 3   # steps the simulated operator takes to answer a question
+ASK_GAP = 5        # fewest steps between two questions of the robot
+P_SENTENCE_REPLY = 0.2  # share of yes/no answers typed as a full sentence
+SHORT_REPLIES = {"yes": ("yes", "Yes.", "yeah", "yep", "yes it is", "Correct"),
+                 "no": ("no", "No.", "nope", "no, it isn't", "nah", "it's not"),
+                 "unsure": ("not sure", "I can't tell", "no idea", "don't know", "Not sure, sorry", "I can't see")}
+
+
+def render_reply(kind: str, obs: Observation, rng: np.random.Generator, p_sentence: float = P_SENTENCE_REPLY) -> str:
+    """An answer to "Is the bag <obs>?" as the operator might type it."""
+    if kind in ("yes", "no") and rng.random() < p_sentence:
+        return render(obs if kind == "yes" else Observation(obs.target, obs.relation, obs.landmark, True), rng)
+    opts = SHORT_REPLIES[kind]
+    return opts[int(rng.integers(len(opts)))]
 
 
 def _typo(word: str, rng) -> str:
@@ -77,9 +103,12 @@ class SimulatedOperator:
     """Says one sentence every ``interval`` steps about what the cameras show."""
 
     def __init__(self, annotator: Annotator, rng: np.random.Generator, interval: int = 30, target: str = "bag",
-                 cache: dict | None = None):
-        """``cache`` may be shared between operators (keys name the annotator and the map)."""
+                 cache: dict | None = None, reply_rng: np.random.Generator | None = None):
+        """``cache`` may be shared between operators (keys name the annotator and the map);
+        ``reply_rng`` draws the wording of answers apart from ``rng``, so asking never changes
+        what the operator reports on its own."""
         self.a, self.rng, self.interval, self.target = annotator, rng, interval, target
+        self.reply_rng = reply_rng if reply_rng is not None else np.random.default_rng(0)
         self._yes: dict = {} if cache is None else cache
         self.said: set[Observation] = set()  # a person does not repeat a report word for word
 
@@ -87,6 +116,7 @@ class SimulatedOperator:
     def sample(cls, seed: int, **kw) -> "SimulatedOperator":
         rng = np.random.default_rng([seed, 77])
         pool = population()
+        kw.setdefault("reply_rng", np.random.default_rng([seed, 78]))
         return cls(pool[int(rng.integers(len(pool)))], rng, **kw)
 
     def _p(self, world, b, x, y, rel):
@@ -151,6 +181,44 @@ class SimulatedOperator:
         self.said.add(obs)
         return obs
 
+    def _samples(self, world):
+        """Every third reachable cell each way (as for negative reports): rows, cols, x, y."""
+        key = ("samples", id(world))
+        if key not in self._yes:
+            rows, cols = np.nonzero(world.reachable)
+            keep = (rows % 3 == 0) & (cols % 3 == 0)
+            rows, cols = rows[keep], cols[keep]
+            x, y = world.grid.cell_to_world(rows, cols)
+            self._yes[key] = (rows, cols, x, y)
+        return self._yes[key]
+
+    def answer(self, world, obs: Observation) -> str:
+        """"yes", "no" or "unsure": the answer to "Is the target <obs>?" (module docstring)."""
+        try:
+            b = world.map.building(obs.landmark)
+        except Exception:  # noqa: BLE001 - a place the operator cannot find on the map
+            return "unsure"
+        tr, tc = world.target_cell
+        if any(v[tr, tc] for v in world.camera_views):
+            tx, ty = world.scenario.target
+            p = float(self._p(world, b, np.array([tx]), np.array([ty]), obs.relation)[0])
+            return "yes" if p > 0.5 else "no"
+        rows, cols, x, y = self._samples(world)
+        key = (self.a.worker, id(world), b.id, obs.relation)
+        if key not in self._yes:
+            self._yes[key] = self._p(world, b, x, y, obs.relation) > 0.5
+        yes = self._yes[key]
+        if yes.sum() < 9:
+            return "unsure"
+        ckey = ("cameras", id(world))
+        if ckey not in self._yes:
+            seen = np.zeros(world.grid.shape, bool)
+            for v in world.camera_views:
+                seen |= v
+            self._yes[ckey] = seen[rows, cols]
+        frac = float((yes & self._yes[ckey]).sum() / yes.sum())
+        return "no" if frac >= MIN_VIEW_FRACTION else "unsure"
+
 
 class Speaker:
     """Operator -> text -> parser -> grounder: the ``speak`` callback of ``run_episode``.
@@ -191,4 +259,87 @@ class Speaker:
         out = []
         for o in self.ctx.canonical_observations(parsed):
             out.append(observation_likelihood(self.grounder, o, world.map, world.grid))
+        return out
+
+
+class Asker:
+    """The robot's questions and the **simulated** operator's answers: the ``ask`` callback of
+    ``run_episode`` (mode ``human-robot-ask``). The robot asks the question its
+    ``QuestionChooser`` scores highest when that score reaches the threshold (at most one open,
+    at least ``gap`` steps apart, never the same twice); the operator answers ``delay`` steps
+    later; the answer is read as the chat reads it and its likelihoods are fused. Keeps the
+    dialogue (``dialogue``) and counts the replies (``replies``) and parse errors."""
+
+    def __init__(self, operator: SimulatedOperator, parser, grounder, chooser_grounder=None, *, score: str = "steps",
+                 threshold: float | None = None, gap: int = ASK_GAP, delay: int = ANSWER_DELAY,
+                 epsilon: float = 0.05):
+        if score not in SCORES:
+            raise ValueError(f"score must be one of {', '.join(SCORES)}")
+        self.op, self.parser, self.grounder = operator, parser, grounder
+        self.chooser_grounder = chooser_grounder or grounder
+        self.score, self.threshold, self.gap, self.delay, self.epsilon = score, threshold, gap, delay, epsilon
+        self.open = None
+        self.due = 0
+        self.next_ask = 0
+        self.asked: list[Observation] = []
+        self.dialogue: list[dict] = []
+        self.replies = {"yes": 0, "no": 0, "unsure": 0, "sentence": 0}
+        self.parse_errors = 0
+        self._chooser = None
+        self.ctx = None
+
+    def chooser(self, world) -> QuestionChooser:
+        if self._chooser is None or self._chooser.m is not world.map:
+            self._chooser = QuestionChooser(world.map, world.grid, world.reachable, self.chooser_grounder,
+                                            target=self.op.target, camera_views=world.camera_views,
+                                            epsilon=self.epsilon, score=self.score, threshold=self.threshold)
+        return self._chooser
+
+    def __call__(self, world, step: int, belief, cell) -> list:
+        out = []
+        if self.open is not None and step >= self.due:
+            out = self._answer(world, step)
+        if self.open is None and step >= self.next_ask:
+            q = self.chooser(world).choose(belief.posterior, cell, self.asked, step)
+            if q is not None:
+                self.open, self.due, self.next_ask = q, step + self.delay, step + self.gap
+                self.asked.append(q.observation)
+        return out
+
+    def _answer(self, world, step: int) -> list:
+        from chatsearch.errors import ChatsearchError
+        from chatsearch.ground.base import observation_likelihood
+        from chatsearch.parse.base import ParseContext
+
+        q, self.open = self.open, None
+        if self.ctx is None:
+            self.ctx = ParseContext.from_map(world.map, (self.op.target,))
+        o = q.observation
+        kind = self.op.answer(world, o)
+        truth = [] if kind == "unsure" else [o if kind == "yes" else Observation(o.target, o.relation, o.landmark, True)]
+        text = render_reply(kind, o, self.op.reply_rng)
+        short = short_reply(text)
+        obs: list[Observation] = []
+        if short is not None:  # resolved against the open question, as the chat does
+            reply, rest = short
+            obs = [] if reply == "unsure" else [o if reply == "yes" else Observation(o.target, o.relation, o.landmark, True)]
+            self.replies[reply] += 1
+        else:  # a full sentence: the parser reads it, as any sentence
+            self.replies["sentence"] += 1
+            try:
+                obs = self.ctx.canonical_observations(self.parser.parse(text, self.ctx))
+            except ChatsearchError:
+                obs = []
+        if obs != truth:
+            self.parse_errors += 1
+        self.op.said.update(truth)  # what it answered, it does not report again on its own
+        out = [observation_likelihood(self.grounder, x, world.map, world.grid) for x in obs]
+        fused = [str(x) for x in obs]
+        chooser = self.chooser(world)
+        if short is not None and short[0] == "unsure" and not chooser.unseen_fused:
+            out.append(unseen_likelihood(world.camera_views, world.grid.shape))  # (questions.py docstring)
+            chooser.unseen_fused = True
+            fused.append(f"the {o.target} is in no camera's view")
+        self.dialogue.append({"step": q.step, "answered": step, "question": q.text, "gain": round(q.gain, 4),
+                              "answer": text, "reply": short[0] if short else "sentence", "fused": fused})
         return out

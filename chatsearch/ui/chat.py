@@ -25,17 +25,22 @@ HELP = """\
 Type where you think the bag is, e.g. "the bag is near building 3" or "it's not in front of
 building 8"; the robot fuses it and searches. Places by name work too ("behind the library").
 A correction on its own line ("sorry, I meant 5") replaces the sentence before it. Questions,
-orders and remarks about others are never fused. Commands:
+orders and remarks about others are never fused. Ask the robot: "where are you?", "where are you
+going?", "how long have you searched?", "did you check behind 4?", "where do you think it is?",
+"what did I tell you?". When a yes/no answer would help, the robot asks ("Is the bag near
+building 7?"): answer yes, no or not sure (or say anything else; you may ignore it); /undo takes
+a fused answer back. Commands:
   /run          search until the robot finds the target (or the step limit)
   /step N       move the robot N steps (default 10)
   /undo         drop the last sentence and recompute the belief from the log
   /why          show the likelihood of the last sentence as a heatmap
+  /ask          let the robot ask its most useful question now
   /map          show the screen again
   /reset        start over (robot back at its start, flat belief)
   /help         this text
   /quit         leave (Ctrl-D too); the log keeps everything
 """
-COMMANDS = ("/run", "/step", "/undo", "/why", "/map", "/reset", "/help", "/quit")
+COMMANDS = ("/run", "/step", "/undo", "/why", "/ask", "/map", "/reset", "/help", "/quit")
 
 
 def clean_line(line: str) -> str:
@@ -115,14 +120,49 @@ class ChatLoop:
                                 "please report this", style="red"))
         return True
 
+    def ask(self, force: bool = False) -> None:
+        """Let the robot pose its question, if one is worth it (``--ask auto``) or ``force``d."""
+        q = self.s.maybe_ask(force=force)
+        if q is not None:
+            unit = "bits" if q.score == "eig" else "steps"
+            self.con.print(Text(f"robot asks: {q.text} (yes / no / not sure; expected gain {q.gain:.2f} {unit})",
+                                style="bold magenta"))
+        elif force and self.s.open_question is not None:
+            self.con.print(f"robot is still waiting for an answer to: {self.s.open_question.text}")
+        elif force:
+            self.con.print("robot has no question to ask now")
+
+    def reply(self, res) -> None:
+        q = res.question
+        if res.error:
+            self.con.print(Text(f"  ! {res.error.rstrip('.')}; nothing fused", style="red"))
+        elif res.observations or res.fused:
+            facts = "; ".join([str(o) for o in res.observations]
+                              + ([f"{self.s.target} is in no camera's view"] if res.unseen else []))
+            self.con.print(Text(f"  understood: {res.reply} to {q.text!r}: fused {facts}", style="green"))
+            self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; entropy now {self.s.belief.entropy():.2f} bits")
+            self.move(self.k)
+        else:
+            self.con.print(f"  understood: {res.reply} to {q.text!r}: nothing fused")
+
     def sentence(self, line: str) -> None:
+        self._sentence(line)
+        self.ask()
+
+    def _sentence(self, line: str) -> None:
         res = self.s.interpret(line)  # show what was understood before anything is fused
+        if res.kind == "reply":
+            self.reply(self.s.fuse(res))
+            return
         if res.observations:
             for o in res.observations:
                 self.con.print(Text(f"  understood: target {o.target}, relation {o.relation!r}, landmark "
                                     f"{o.landmark}, {'negated' if o.negated else 'positive'}",
                                     style="green"))
         res = self.s.fuse(res)
+        if res.answer is not None:  # the operator asked: the robot answers, nothing is fused
+            self.con.print(Text(f"robot: {res.answer}", style="bold magenta"))
+            return
         if not res.fused:
             why = (res.error or "").rstrip(".")
             self.con.print(Text(f"  ! {why}" + ("" if "nothing fused" in why else "; nothing fused"), style="red"))
@@ -158,6 +198,9 @@ class ChatLoop:
                                         style="red"))
                     return True
             self.move(n)
+            self.ask()
+        elif cmd == "/ask":
+            self.ask(force=True)
         elif cmd == "/undo":
             gone = s.undo()
             if gone is None:
