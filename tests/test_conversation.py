@@ -63,7 +63,7 @@ def session(parts, log=None, seed=SEED, ask="auto"):
 
 
 # -- answers ------------------------------------------------------------------------------
-@pytest.mark.parametrize("which", ["rules", "llm"])
+@pytest.mark.parametrize("which", ["rules", pytest.param("llm", marks=pytest.mark.llm)])
 def test_every_question_kind_is_answered_and_nothing_is_fused(which, request):
     parts = request.getfixturevalue(which)
     s = session(parts)
@@ -310,6 +310,7 @@ def test_the_simulated_operator_answers_from_the_cameras(world):
     assert set(ASK_RELATIONS) == set(__import__("chatsearch.sim.operator", fromlist=["x"]).SAY_RELATIONS)
 
 
+@pytest.mark.slow
 def test_human_robot_ask_mode_logs_its_dialogue(tmp_path):
     from chatsearch.sim.experiment import ExperimentConfig, run_experiment, summarize
 
