@@ -37,12 +37,22 @@ def _evaluate(args) -> int:
     crowd = load_crowd_csv(crowd_file)
     models, missing = available_grounders(args.views)
     with RichProgress() as prog:
+        # the models done, then a bar per model (judgements scored), all drawn from the start
+        prog("evaluate", 0, len(models))
+        for name in models:
+            prog(name, 0, len(crowd))
         ev = evaluate(models, crowd, missing, progress=prog)
         ref = None
         if args.reference and not args.crowd:  # the simulator's own semantics: the floor on this data
             from chatsearch.lab.crowd import CrowdOracle, population
             cfg = data_config(args)
-            ref = evaluate({"crowd-oracle": CrowdOracle(population(cfg.annotators, seed=cfg.seed))}, crowd)
+
+            def oracle_bar(stage: str, done: int, total: int) -> None:
+                if stage != "evaluate":  # its own bar only; "evaluate" counts the table's models
+                    prog(stage, done, total)
+
+            ref = evaluate({"crowd-oracle": CrowdOracle(population(cfg.annotators, seed=cfg.seed))}, crowd,
+                           progress=oracle_bar)
     summary = ev.summary()
     summary["crowd"] = str(crowd_file) if args.crowd else "simulated crowd, 14 held-out regions"
     summary["views"] = {k: len(g.views) for k, g in models.items() if hasattr(g, "views")}

@@ -1,27 +1,38 @@
 """FP-LGN and C-LGN as ``Grounder`` s, and their weight files (safetensors + metadata).
 
-The backbone runs once per (map, landmark) and its pyramid is cached; for a grid, every cell
-is pooled in batches once per (map, landmark, grid) into the relation-independent half of the
-head's first layer, also cached; each relation then costs only the rest of the head.
+The backbone runs once per (map, landmark), over every view at once (a batch), and its pyramid
+is cached with the query-independent part of the map encoder's first layer (``_Encoder``: the
+landmark context, and on C-LGN's coarse 3 x 3 level the projection of every cell); for a grid,
+every cell is embedded in batches once per (map, landmark, grid) into the relation-independent
+half of the head's first layer, also cached; each relation then costs only the rest of the head.
+``likelihood_many`` scores points with a relation each on one landmark (the evaluation's way):
+one embedding per distinct point, one head per distinct (point, relation).
 
 With ``views`` > 1 the grounder averages the network's logits over that many dihedral views of
 the window (``DIHEDRAL_VIEWS``: the map turned and mirrored about the landmark, the relation
 relabelled to match), the test-time counterpart of training's augmentation; each view has its
-own cached pyramid and grid embedding, so a relation costs ``views`` heads.
+own pyramid (one batch item) and grid embedding, so a relation costs ``views`` heads.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
-import torch
+
+# torch's OpenMP threads wait passively for work unless the environment says otherwise: spinning
+# threads fight a busy machine for its cores (on two busy cores a spinning pair made Table I and
+# C-LGN's first call ten times slower). Read once, when torch is first imported.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+import torch  # noqa: E402
+from torchvision.ops import roi_align  # noqa: E402
 
 from chatsearch.cache import MapLRU
 from chatsearch.errors import ChatsearchError
 from chatsearch.ground.base import GrounderUnavailable, clip
-from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
+from chatsearch.ground.lgn import LGN, LGNConfig, RoIPooler, build_lgn
 from chatsearch.ground.dihedral import dihedral_points, dihedral_relation_index, dihedral_window
 from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
 from chatsearch.paths import models_dir
@@ -30,12 +41,17 @@ from chatsearch.world.types import Grid, Map
 
 WEIGHTS = {"fplgn": "fplgn.safetensors", "clgn": "clgn.safetensors"}
 MIN_MAP_M = 40.0
+#: points per map-embedding batch, rows per head batch: large enough that the threads wake
+#: seldom, small enough that the transient buffers (a few MB) are reused rather than mapped
+#: and faulted in afresh each time (65536: a third more page faults, no faster)
 BATCH = 8192
+HEAD_BATCH = 8192
 #: (quarter turns, mirror) of the test-time views, in the order ``views`` takes them: 2 views
 #: are the map and its half turn, 4 the four quarter turns, 8 the whole dihedral group
 DIHEDRAL_VIEWS = ((0, False), (2, False), (1, False), (3, False), (0, True), (2, True), (1, True), (3, True))
 #: the grounder's default number of views (chosen on the stage-3 validation regions; model card)
 DEFAULT_VIEWS = 4
+_REL_INDEX = {r: i for i, r in enumerate(RELATIONS)}
 
 
 class MapTooSmall(ChatsearchError):
@@ -85,6 +101,147 @@ def load_weights(path: Path, arch: str | None = None) -> tuple[LGN, dict]:
     return net, meta
 
 
+def _cell_weights(q: np.ndarray, half: float, scale: float, H: int, W: int, out: np.ndarray | None = None) -> np.ndarray:
+    """float32 [H * W * 4, N]: the weight of each cell of an H x W feature map in each of the
+    2 x 2 bins of ``roi_align(..., output_size=2, spatial_scale=scale, sampling_ratio=1,
+    aligned=True)`` over the square box of half-side ``half`` (window px) around each query
+    (``q`` [2, N]: px, py), row ``cell * 4 + bin`` (cell = row * W + col, bin = bin_row * 2 +
+    bin_col); written into ``out`` when given. What roi_align returns for a one-hot map per cell
+    (transposed), computed directly and bit for bit the same: the same float32 operations on the
+    box, one bilinear sample per bin, a sample off the map zero, clamped at the last row and
+    column. Queries along the last axis, so that every operation runs over all of them."""
+    f = np.float32
+    q = np.asarray(q, f)
+    start = (q - f(half)) * f(scale) - f(0.5)
+    size = ((q + f(half)) * f(scale) - f(0.5) - start) / f(2)
+    factors = []
+    for axis, n in ((1, H), (0, W)):  # rows from y, then columns from x
+        t = np.stack([start[axis] + f(p) * size[axis] + f(0.5) * size[axis] for p in (0, 1)])  # [bin, N]
+        inside = ~((t < -1.0) | (t > n))
+        t[t <= 0] = 0
+        low = t.astype(np.int32)
+        last = low >= n - 1
+        low[last] = n - 1
+        t[last] = low[last]
+        frac = t - low.astype(f)
+        cells = np.arange(n)[:, None, None]
+        w = ((cells == low) * (f(1) - frac) + (cells == low + 1) * frac) * inside  # [cell, bin, N]
+        factors.append(w.astype(f))
+    wy, wx = factors
+    a = out.reshape(H, W, 2, 2, -1) if out is not None else np.empty((H, W, 2, 2, q.shape[1]), f)
+    np.multiply(wy[:, None, :, None], wx[None, :, None, :], out=a)  # [row, col, bin_row, bin_col, N]
+    return a.reshape(H * W * 4, -1)
+
+
+class _Landmark:
+    """What ``LGNGrounder`` keeps per (map, landmark): the window, the backbone's pyramid of
+    every view in one batch (``[V, C_l, H_l, W_l]`` per level, view ``v`` at batch index ``v``)
+    and the query-independent parts of the map encoder's first layer (``_Encoder``)."""
+
+    __slots__ = ("window", "feats", "proj", "cells")
+
+    def __init__(self, window: Grid, feats, prepared=None):
+        self.window, self.feats = window, feats
+        self.proj, self.cells = prepared or (None, None)
+
+
+class _Encoder:
+    """``LGN.map_embedding`` with the map encoder's first layer rearranged so that what does not
+    depend on the query is computed once per landmark and view: ``W [pooled; context; offset;
+    sample] + b`` = ``[pooled; offset; sample; 1] [W_q; W_c context + b]``, one matrix product
+    per view and batch of queries. On a coarse level (fewer cells than channels: C-LGN's
+    3 x 3 x 512) the pooled block goes through the cells instead: roi_align is linear in the
+    feature map, so ``W_p pooled(q) = sum_cell a_cell(q) (W_p F_cell)``, with ``a_cell(q)``
+    roi_align's own sampling weights (``_cell_weights``) and ``W_p F_cell`` computed once per
+    view; a C-LGN query then costs 144 inputs instead of 16411. The same function as
+    ``LGN.map_embedding`` up to float32 rounding (a few 1e-7 in probability). ``ok`` is False
+    for a network laid out otherwise; the grounder then calls ``map_embedding`` as it is."""
+
+    def __init__(self, net: LGN):
+        self.net, cfg = net, net.cfg
+        self.ok = False
+        enc, pooler = net.map_encoder, net.pooler
+        if not (isinstance(enc, torch.nn.Sequential) and len(enc) > 0 and isinstance(enc[0], torch.nn.Linear)
+                and type(pooler).forward is RoIPooler.forward and hasattr(net.backbone, "channels")
+                and all(getattr(type(net), f) is getattr(LGN, f) for f in ("map_embedding", "context", "query_sample"))):
+            return  # laid out otherwise than LGN.map_embedding: not taken apart
+        C, pairs = net.backbone.channels, pooler.pairs()
+        n_pool = len(pairs) * C * 4
+        n_ctx = C * cfg.context_bins ** 2 if cfg.context_box_m else 0
+        n_qs = cfg.in_channels if cfg.query_sample else 0
+        if enc[0].weight.shape[1] != n_pool + n_ctx + 2 + n_qs:
+            return
+        self.C, self.pairs, self.first, self.rest = C, pairs, enc[0], enc[1:]
+        self.n_pool, self.n_ctx, self.n_qs = n_pool, n_ctx, n_qs
+        self.ok = True
+
+    def prepare(self, feats) -> tuple[torch.Tensor, tuple[bool, ...]]:
+        """(per view the weights of the query inputs and, last, the constant row ``W_c context
+        + b``: [V, K + 1, H1]; per pooled pair whether it goes through the cells)."""
+        net, C = self.net, self.C
+        W, bias = self.first.weight.detach(), self.first.bias.detach()
+        levels = [v for k, v in feats.items() if k != "input"]
+        V = levels[0].shape[0]
+        const = bias.expand(V, -1)
+        if self.n_ctx:
+            const = net.context(feats) @ W[:, self.n_pool:self.n_pool + self.n_ctx].T + bias
+        blocks, cells = [], []
+        for j, (k, _side) in enumerate(self.pairs):
+            w = W[:, j * C * 4:(j + 1) * C * 4]  # [H1, C * 4], column c * 4 + bin
+            F = levels[k]
+            n = F.shape[2] * F.shape[3]
+            if n < C:  # G[v, s * 4 + b, h] = sum_c F[v, c, s] w[h, c * 4 + b]
+                wc = w.reshape(-1, C, 4).permute(1, 2, 0).reshape(C, -1)  # [C, 4 * H1], column b * H1 + h
+                blocks.append((F.flatten(2).transpose(1, 2) @ wc).reshape(V, n * 4, -1))
+            else:
+                blocks.append(w.T.expand(V, -1, -1))
+            cells.append(n < C)
+        o = self.n_pool + self.n_ctx
+        blocks.append(W[:, o:o + 2 + self.n_qs].T.expand(V, -1, -1))  # offset, then the query sample
+        blocks.append(const[:, None, :])  # times a row of ones: the constant inside the product
+        return torch.cat(blocks, 1).contiguous(), tuple(cells)
+
+    def __call__(self, lm: "_Landmark", v: int, q: torch.Tensor, out: torch.Tensor) -> None:
+        """The head's relation-independent input of the queries ``q`` [n, 2] of view ``v``,
+        written into ``out`` [n, H]."""
+        net, pooler, feats = self.net, self.net.pooler, lm.feats
+        levels = [f for k, f in feats.items() if k != "input"]
+        b = torch.zeros((len(q), 1), dtype=q.dtype)
+        qt = np.ascontiguousarray(q.numpy().T)
+        x = torch.empty((lm.proj.shape[1], len(q)))  # the first layer's input and a row of ones, transposed
+        o = 0
+        for (k, side), cell in zip(self.pairs, lm.cells):
+            h, F, scale = side / 2, levels[k], 1.0 / pooler.strides[k]
+            rows = F.shape[1] * 4 if not cell else F.shape[2] * F.shape[3] * 4
+            if cell and pooler.sr == 1:
+                _cell_weights(qt, h, scale, *F.shape[2:], out=x[o:o + rows].numpy())
+            else:
+                if cell:  # roi_align's weight of each cell in each bin: roi_align of a one-hot map per cell
+                    H, W = F.shape[2:]
+                    F = torch.eye(H * W, dtype=q.dtype).reshape(1, H * W, H, W)
+                else:
+                    F = F[v:v + 1]
+                boxes = torch.cat([b, q - h, q + h], dim=1)
+                x[o:o + rows] = roi_align(F, boxes, output_size=2, spatial_scale=scale, sampling_ratio=pooler.sr,
+                                          aligned=True).flatten(1).T
+            o += rows
+        x[o:o + 2] = ((q - net.cfg.window_px / 2.0) * (net.cfg.cell_m / 100.0)).T  # as in LGN.map_embedding
+        o += 2
+        if self.n_qs:
+            boxes = torch.cat([b, q - 0.5, q + 0.5], dim=1)
+            x[o:o + self.n_qs] = roi_align(feats["input"][v:v + 1], boxes, output_size=1, spatial_scale=1.0,
+                                           sampling_ratio=2, aligned=True).flatten(1).T
+            o += self.n_qs
+        x[o] = 1.0
+        h = torch.mm(x.T, lm.proj[v])
+        z = self.rest(h)
+        last = net.head_map
+        if type(last) is torch.nn.Linear and last.bias is not None:
+            torch.addmm(last.bias, z, last.weight.T, out=out)
+        else:
+            out.copy_(last(z))
+
+
 class LGNGrounder:
     """A trained FP-LGN or C-LGN as a grounder (CPU, eval mode, no gradients), averaging its
     logits over ``views`` dihedral views (1: the map as it is)."""
@@ -100,6 +257,8 @@ class LGNGrounder:
         self.views = DIHEDRAL_VIEWS[:views]
 
         self._rel = [dihedral_relation_index(k, mi) for k, mi in self.views]
+        self._rel_t = [torch.from_numpy(r) for r in self._rel]
+        self._encoder = _Encoder(net)
         self.path: Path | None = None
         # per landmark: the feature pyramids (about 5 MB each with 4 views) and the full-grid head
         # inputs (about 80 MB each with 4 views on a 200 m map at 1 m cells)
@@ -130,8 +289,9 @@ class LGNGrounder:
                               "use --grounder expert")
 
     @torch.no_grad()
-    def _pyramids(self, m: Map, landmark: str):
-        """(window, [pyramid per view]) of the landmark, cached on the map."""
+    def _pyramids(self, m: Map, landmark: str) -> _Landmark:
+        """The landmark's window, the pyramid of every view (one backbone pass over the views as a
+        batch) and the query-independent encoder parts; cached per (map, landmark)."""
         b = m.building(landmark)
 
         def make():
@@ -139,32 +299,67 @@ class LGNGrounder:
             grid = landmark_window(m, b.id, self.net.cfg)
             x = lgn_input(m, b.id, self.net.cfg, grid)
             none = np.zeros((0, 2), np.float32)
-            return grid, [self.net.features(torch.from_numpy(dihedral_window(x, none, k, mi)[0])[None])
-                          for k, mi in self.views]
+            batch = np.stack([dihedral_window(x, none, k, mi)[0] for k, mi in self.views])
+            feats = self.net.features(torch.from_numpy(batch))
+            return _Landmark(grid, feats, self._encoder.prepare(feats) if self._encoder.ok else None)
 
         return self._pyramid_cache.get(m, b.id, make)
 
     @torch.no_grad()
-    def _map_pre(self, m: Map, landmark: str, x: np.ndarray, y: np.ndarray) -> list[torch.Tensor]:
-        """Per view, the relation-independent head input of each point, [N, H]."""
-        window, feats = self._pyramids(m, landmark)
-        q0 = to_window_px(window, x, y).astype(np.float32)
-        out = []
-        for (k, mi), f in zip(self.views, feats):
+    def _map_pre(self, m: Map, landmark: str, x: np.ndarray, y: np.ndarray) -> torch.Tensor:
+        """Per view, the relation-independent head input of each point, [V, N, H], ``BATCH``
+        points at a time."""
+        lm = self._pyramids(m, landmark)
+        q0 = to_window_px(lm.window, x, y).astype(np.float32)
+        out = torch.empty((len(self.views), len(q0), self.net.cfg.head_hidden))
+        for v, (k, mi) in enumerate(self.views):
             q = torch.from_numpy(dihedral_points(q0, k, mi, self.net.cfg.window_px))
-            parts = [self.net.map_embedding(f, torch.zeros(len(q[j:j + BATCH])), q[j:j + BATCH])
-                     for j in range(0, len(q), BATCH)]
-            out.append(torch.cat(parts) if parts else torch.zeros((0, self.net.cfg.head_hidden)))
+            for j in range(0, len(q), BATCH):
+                qj = q[j:j + BATCH]
+                if self._encoder.ok:
+                    self._encoder(lm, v, qj, out[v, j:j + BATCH])
+                else:
+                    out[v, j:j + BATCH] = self.net.map_embedding(lm.feats, torch.full((len(qj),), v), qj)
         return out
 
+    def _relation_rows(self) -> torch.Tensor:
+        """[14, H]: the relation half of the head's first layer for each relation (``LGN.head``
+        computes it per point; it depends on the relation alone)."""
+        net = self.net
+        return net.head_rel(net.rel_encoder(torch.eye(len(RELATIONS))))
+
     @torch.no_grad()
-    def _head(self, pre: list[torch.Tensor], relation: str) -> np.ndarray:
+    def _logits(self, pre: torch.Tensor, r: torch.Tensor) -> np.ndarray:
+        """The view-averaged probability at each point of ``pre`` [V, N, H] for the relation
+        indices ``r`` [N] (into ``RELATIONS``): ``LGN.head`` with its relation half computed
+        once per relation, every view in one pass, ``HEAD_BATCH`` rows (view, point) at a time;
+        the views' logits summed in view order."""
+        V, N, H = pre.shape
+        rel = self._relation_rows()
+        idx = torch.stack([t[r] for t in self._rel_t]) if N else torch.zeros((V, 0), dtype=torch.long)
+        logits = torch.zeros(N)
+        step = max(1, HEAD_BATCH // V)
+        for j in range(0, N, step):
+            h = torch.relu_(pre[:, j:j + step] + rel[idx[:, j:j + step]])
+            lv = self.net.head_rest(h.reshape(-1, H)).view(V, -1)
+            s = lv[0]
+            for v in range(1, V):
+                s = s + lv[v]
+            logits[j:j + step] = s
+        return clip(torch.sigmoid(logits / V).double().numpy())
+
+    @torch.no_grad()
+    def _head(self, pre: torch.Tensor, relation: str) -> np.ndarray:
+        """``_logits`` for one relation at every point: each view adds its (relabelled)
+        relation's row to all of its points."""
         r = RELATIONS.index(relation)
-        logits = 0.0
-        for p, rel_map in zip(pre, self._rel):
-            rel = torch.full((len(p),), int(rel_map[r]))
-            logits = logits + torch.cat([self.net.head(p[k:k + BATCH], rel[k:k + BATCH])
-                                         for k in range(0, len(p), BATCH)] or [torch.zeros(0)])
+        rel = self._relation_rows()
+        logits = None
+        for v, p in enumerate(pre):
+            row = rel[int(self._rel[v][r])]
+            lv = torch.cat([self.net.head_rest(torch.relu_(p[k:k + HEAD_BATCH] + row)).squeeze(1)
+                            for k in range(0, len(p), HEAD_BATCH)] or [torch.zeros(0)])
+            logits = lv if logits is None else logits + lv
         return clip(torch.sigmoid(logits / len(pre)).double().numpy())
 
     def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
@@ -178,6 +373,23 @@ class LGNGrounder:
 
     def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
         return self._head(self._map_pre(m, landmark, np.asarray(x, float), np.asarray(y, float)), relation)
+
+    def likelihood_many(self, relations, landmark: str, m: Map, x, y) -> np.ndarray:
+        """float64 (N,): ``likelihood_at`` of point ``i`` for ``relations[i]`` (a name per point),
+        all on one landmark: the map embedding runs once per distinct point, the head once per
+        distinct (point, relation)."""
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        if len(x) == 0:
+            return np.zeros(0)
+        xy, inv = np.unique(np.stack([x, y], 1), axis=0, return_inverse=True)
+        try:
+            r = np.array([_REL_INDEX[str(s)] for s in np.asarray(relations)], np.int64)
+        except KeyError as e:
+            raise ValueError(f"{e.args[0]!r} is not a relation (one of {', '.join(RELATIONS)})") from None
+        pr, back = np.unique(np.stack([inv.ravel(), r], 1), axis=0, return_inverse=True)
+        pre = self._map_pre(m, landmark, xy[:, 0], xy[:, 1])
+        p = self._logits(pre[:, torch.from_numpy(pr[:, 0])], torch.from_numpy(pr[:, 1]))
+        return p[back.ravel()]
 
 
 def make_fplgn(path: str | None = None, views: int = DEFAULT_VIEWS) -> LGNGrounder:

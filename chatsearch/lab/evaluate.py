@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import combinations
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 from scipy import stats
@@ -22,11 +22,44 @@ from chatsearch.world.regions import load_region
 from chatsearch.world.types import Map
 
 
-def predict(g: Grounder, crowd: CrowdData, maps: Callable[[str], Map] = load_region) -> np.ndarray:
-    """The grounder's probability at every judgement of ``crowd``, shape (N,)."""
+def landmark_groups(crowd: CrowdData) -> Iterable[tuple[tuple[str, str], np.ndarray]]:
+    """((region, landmark), row indices) of ``crowd``, in a stable order: every relation
+    judged about one landmark together."""
+    keys = np.char.add(np.char.add(crowd.region.astype(str), "\x1f"), crowd.landmark.astype(str))
+    uniq, inv = np.unique(keys, return_inverse=True)
+    order = np.argsort(inv, kind="stable")
+    bounds = np.searchsorted(inv[order], np.arange(len(uniq) + 1))
+    for k, key in enumerate(uniq):
+        yield tuple(str(key).split("\x1f")), order[bounds[k]:bounds[k + 1]]
+
+
+def predict(g: Grounder, crowd: CrowdData, maps: Callable[[str], Map] = load_region,
+            progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+    """The grounder's probability at every judgement of ``crowd``, shape (N,); ``progress(done,
+    total)`` counts judgements.
+
+    A grounder with ``likelihood_many(relations, landmark, map, x, y)`` (a relation per point;
+    the learned ones) is asked once per (region, landmark), every relation at once, so that it
+    can share the work between the relations (its map embedding of each point) and between the
+    three workers who judged each point; any other is asked ``likelihood_at`` once per (region,
+    landmark, relation), in ``CrowdData.groups`` order (the chance baseline draws its numbers in
+    that order)."""
     p = np.empty(len(crowd))
-    for (region, landmark, rel), idx in crowd.groups():
-        p[idx] = g.likelihood_at(rel, landmark, maps(region), crowd.x[idx], crowd.y[idx])
+    done, total = 0, len(crowd)
+    many = getattr(g, "likelihood_many", None)
+    if many is not None:
+        groups = ((key, idx, crowd.relation[idx]) for key, idx in landmark_groups(crowd))
+    else:
+        groups = (((region, landmark), idx, rel) for (region, landmark, rel), idx in crowd.groups())
+    for (region, landmark), idx, rel in groups:
+        m = maps(region)
+        if many is not None:
+            p[idx] = many(rel, landmark, m, crowd.x[idx], crowd.y[idx])
+        else:
+            p[idx] = g.likelihood_at(rel, landmark, m, crowd.x[idx], crowd.y[idx])
+        done += len(idx)
+        if progress:
+            progress(done, total)
     return p
 
 
@@ -57,10 +90,16 @@ class Evaluation:
 
 def evaluate(models: dict[str, Grounder], crowd: CrowdData, missing: dict[str, str] | None = None,
              progress: Progress | None = None) -> Evaluation:
+    """Every model's per-judgement NLL on ``crowd``. ``progress(stage, done, total)`` gets one
+    stage per model (its name; judgements done of ``len(crowd)``) and the stage "evaluate"
+    (models done)."""
     out, per_rel = {}, {}
     y = crowd.label.astype(float)
     for k, (name, g) in enumerate(models.items()):
-        v = nll(predict(g, crowd), y)
+        tick = (lambda done, total, name=name: progress(name, done, total)) if progress else None
+        if tick:
+            tick(0, len(crowd))
+        v = nll(predict(g, crowd, progress=tick), y)
         out[name] = v
         per_rel[name] = {r: float(v[crowd.relation == r].mean()) for r in RELATIONS if (crowd.relation == r).any()}
         if progress:
