@@ -275,10 +275,12 @@ def test_screen_fits_the_terminal_and_explains_its_glyphs(parts, width, no_color
     assert all(len(ln) <= width for ln in lines)
     legend = next(i for i, ln in enumerate(lines) if ln.startswith("legend"))
     drawn = "\n".join(lines[:legend])  # the map itself (and the panel beside it when wide)
-    assert "R" in drawn and "C" in drawn  # the robot, and the camera that sees the bag
-    assert "R robot" in text and "entrance" in text and "building 3" in text and "entropy" in text
+    assert "R" in drawn and ("C12" in drawn if no_color else "12" in drawn)  # the robot, the camera seeing the bag
+    assert "R robot" in text and "entrance" in text and "building 3" in text
+    assert "most likely: " in text and "entropy" not in text and "MAP (" not in text  # words, not bits
+    assert "camera 12, north-east corner of" in text  # the feed names where the camera is
     if no_color:
-        assert "o planned path" in text and "' marks what they see" in text and "e" in drawn
+        assert "o planned path" in text and "' marks what the cameras see" in text and "e" in drawn
 
 
 def test_contradiction_is_explained_and_fuses_nothing(parts):

@@ -52,6 +52,11 @@ class LogError(ChatsearchError):
     """A session log that cannot be written, or read back on resume (names the line)."""
 
 
+class Cancelled(Exception):
+    """The operator cancelled the sentence in progress (``SearchSession.should_cancel``):
+    nothing was fused or logged, the session is as it was before the sentence."""
+
+
 @dataclass
 class SayResult:
     text: str
@@ -78,6 +83,7 @@ class SessionLog:
         self.path = Path(path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+            _drop_torn_tail(self.path)
             self._f = open(self.path, "a", encoding="utf-8")
         except OSError as e:
             raise LogError(f"cannot write the session log {self.path}: {e.strerror or e}; "
@@ -94,6 +100,18 @@ class SessionLog:
         self._f.close()
 
 
+def _drop_torn_tail(path: Path) -> None:
+    """A process killed while writing a record leaves a last line without its newline: cut it
+    off before appending, so the next record starts on a line of its own."""
+    try:
+        with open(path, "rb+") as f:
+            data = f.read()
+            if data and not data.endswith(b"\n"):
+                f.truncate(data.rfind(b"\n") + 1)
+    except FileNotFoundError:
+        pass
+
+
 RECORD_TYPES = ("session", "sentence", "step", "undo", "reset", "question", "reply", "answer")
 
 
@@ -101,7 +119,13 @@ def read_log(path: str | Path) -> tuple[dict, list[dict]]:
     """(header, records) of a session log; ``LogError`` names the first bad line."""
     path = Path(path)
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        text = path.read_text(encoding="utf-8")
+        lines = text.splitlines()
+        if lines and not text.endswith("\n"):
+            try:
+                json.loads(lines[-1])
+            except json.JSONDecodeError:  # torn by a crash while it was being written: never complete
+                lines.pop()
     except FileNotFoundError:
         raise LogError(f"no session log {path}; give the file a chat session wrote (--log)") from None
     except (OSError, UnicodeDecodeError) as e:
@@ -208,6 +232,7 @@ class SearchSession:
         self.world = world or World(scenario, detector)
         self.ctx = ParseContext.from_map(self.world.map, (target,))
         self.log = log
+        self.should_cancel = None  # a callable: True when the sentence in progress is to be dropped
         self._clear()
 
     # -- state ---------------------------------------------------------------------------
@@ -401,22 +426,10 @@ class SearchSession:
         self.said += 1
         if res.error is None:
             try:
-                if res.replaces_last:  # take the corrected sentence back; restore it if the new one fails
-                    gone = self.sentences.pop()
-                    self._recompute()
-                    try:
-                        if res.observations:
-                            self._fuse(res.text, res.observations)
-                    except ChatsearchError:
-                        self.sentences.append(gone)
-                        self._recompute()
-                        raise
-                    self._write({"type": "undo"})  # logged before the sentence that replaces it
-                elif res.observations:
-                    self._fuse(res.text, res.observations)
-                res.fused = True
-            except ChatsearchError as e:  # ZeroEvidence, or a grounder that cannot serve this map
-                res.error = str(e)
+                self._fuse_sentence(res)
+            except Cancelled:
+                self.said -= 1
+                raise
         self.last = res
         self._write({"type": "sentence", "text": res.text, "observations": [o.to_dict() for o in res.observations],
                      "fused": res.fused and bool(res.observations), "error": res.error, "kind": res.kind,
@@ -431,13 +444,33 @@ class SearchSession:
         res.seconds += time.perf_counter() - t0
         return res
 
+    def _fuse_sentence(self, res: SayResult) -> None:
+        """Fuse ``res``'s observations (a correction first takes the last sentence back)."""
+        try:
+            if res.replaces_last:  # take the corrected sentence back; restore it if the new one fails
+                gone = self.sentences.pop()
+                self._recompute()
+                try:
+                    if res.observations:
+                        self._fuse(res.text, res.observations)
+                except (ChatsearchError, Cancelled):
+                    self.sentences.append(gone)
+                    self._recompute()
+                    raise
+                self._write({"type": "undo"})  # logged before the sentence that replaces it
+            elif res.observations:
+                self._fuse(res.text, res.observations)
+            res.fused = True
+        except ChatsearchError as e:  # ZeroEvidence, or a grounder that cannot serve this map
+            res.error = str(e)
+
     def _fuse_reply(self, res: SayResult, t0: float) -> SayResult:
         """Fuse a short reply to the open question; log it as a ``reply`` record."""
         if res.observations or res.unseen:
             try:
                 self._fuse(res.text, res.observations, reply=True, unseen=res.unseen)
                 res.fused = True
-            except ChatsearchError as e:
+            except ChatsearchError as e:  # (Cancelled passes: the question stays open, nothing logged)
                 res.error = str(e)
         else:
             res.fused = False
@@ -463,12 +496,35 @@ class SearchSession:
             from chatsearch.agent.questions import unseen_likelihood
 
             Ls.append(unseen_likelihood(self.world.camera_views, self.world.grid.shape))
+        if self.should_cancel is not None and self.should_cancel():
+            raise Cancelled
         mixed = human_likelihood(Ls, self.epsilon)
         self.belief.update(mixed)  # raises ZeroEvidence before anything changes
         with np.errstate(divide="ignore"):
             log_l = np.log(mixed)
         self.sentences.append(_Sentence(text, obs, log_l, np.prod(Ls, axis=0), reply, unseen))
         self._replan = True
+
+    def reground(self, grounder=None) -> int:
+        """Ground every held sentence again, with ``grounder`` (which becomes the session's) or
+        the session's own, and recompute the belief: what a grounder that was standing in for
+        another (the expert while FP-LGN loads) fused is then as if the other had fused it.
+        Returns the number of sentences grounded again."""
+        from chatsearch.ground.base import observation_likelihood
+        from chatsearch.agent.questions import unseen_likelihood
+
+        if grounder is not None:
+            self.grounder = grounder
+        for x in self.sentences:
+            Ls = [observation_likelihood(self.grounder, o, self.world.map, self.world.grid) for o in x.observations]
+            if x.unseen:
+                Ls.append(unseen_likelihood(self.world.camera_views, self.world.grid.shape))
+            with np.errstate(divide="ignore"):
+                x.log_l = np.log(human_likelihood(Ls, self.epsilon))
+            x.raw = np.prod(Ls, axis=0)
+        if self.sentences:
+            self._recompute()
+        return len(self.sentences)
 
     def undo(self) -> _Sentence | None:
         """Drop the last fused sentence; the belief is recomputed from the rest."""

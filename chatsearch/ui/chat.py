@@ -3,9 +3,10 @@ and the robot moves while the screen follows it.
 
 ``ChatLoop.handle(line)`` does one line (a sentence or a /command) and prints to its console;
 ``run_script(lines)`` feeds it lines (``--script``, or stdin when it is not a terminal);
-``run_interactive()`` reads them with prompt-toolkit (history, completion of building names,
-relations and commands; Ctrl-C cancels the line, Ctrl-D quits). Nothing a user types can end
-the session except /quit and Ctrl-D: every error becomes a message.
+``run_interactive()`` reads them with prompt-toolkit on one line (history, completion of
+building names, relations and commands anywhere in the line; Ctrl-C cancels the line, Ctrl-D
+quits); the full-screen console (``ui/console.py``) drives the same loop from a worker thread.
+Nothing a user types can end the session except /quit and Ctrl-D: every error becomes a message.
 """
 
 from __future__ import annotations
@@ -16,9 +17,11 @@ from rich.console import Console
 from rich.live import Live
 from rich.text import Text
 
+from chatsearch.agent.session import Cancelled
 from chatsearch.errors import ChatsearchError
 from chatsearch.sim.episode import STEP_LIMIT
 from chatsearch.ui.screen import SearchScreen
+from chatsearch.ui.words import Describer
 from chatsearch.vocab import RELATIONS
 
 HELP = """\
@@ -36,11 +39,14 @@ a fused answer back. Commands:
   /why          show the likelihood of the last sentence as a heatmap
   /ask          let the robot ask its most useful question now
   /map          show the screen again
+  /landmarks    the places you can name (buildings and their names)
+  /relations    the relations the robot understands, with the phrases that mean them
   /reset        start over (robot back at its start, flat belief)
   /help         this text
   /quit         leave (Ctrl-D too); the log keeps everything
 """
-COMMANDS = ("/run", "/step", "/undo", "/why", "/ask", "/map", "/reset", "/help", "/quit")
+COMMANDS = ("/run", "/step", "/undo", "/why", "/ask", "/map", "/landmarks", "/relations", "/reset", "/help",
+            "/quit")
 
 
 def clean_line(line: str) -> str:
@@ -54,10 +60,23 @@ class ChatLoop:
         self.s, self.con = session, console
         self.k, self.live = steps_per_sentence, live
         self.announced: set[int] = set()
+        self.describer = Describer(session.world)
+        self.grounded: set[str] = set()  # landmarks grounded before (the first time costs more)
+
+    # -- hooks for a driver that shows progress or can stop the robot (``ui/console.py``) ----
+    def phase(self, what: str | None) -> None:
+        """What the loop is doing now ("parsing", "grounding building 6 (first time)"); None: done."""
+
+    def stop_requested(self) -> bool:
+        """True when the operator asked to stop the robot (checked before every step)."""
+        return False
+
+    def moved(self) -> None:
+        """Called after every robot step."""
 
     # -- output ---------------------------------------------------------------------------
     def screen(self, **kw) -> SearchScreen:
-        return SearchScreen(self.s, feed=self.feed_lines(), **kw)
+        return SearchScreen(self.s, describer=self.describer, **kw)
 
     def feed_lines(self) -> list[str]:
         return [f"camera {k} sees the {self.s.target} (drawn in its view)" for k in self.s.cameras_seeing_target()]
@@ -92,8 +111,12 @@ class ChatLoop:
                 return
         else:
             before = s.step
+            self.phase(f"robot moving ({n} steps)" if n < STEP_LIMIT - before else "robot searching (/run)")
             for _ in s.steps(n):
-                pass
+                self.moved()
+                if self.stop_requested():
+                    self.con.print(f"stopped at step {s.step}")
+                    return
             x, y = s.robot_xy()
             mx, my = s.map_estimate()
             self.con.print(f"robot: {s.step - before} steps (step {s.step}), now at ({x:.0f}, {y:.0f}) m; "
@@ -113,6 +136,8 @@ class ChatLoop:
             if line.startswith("/"):
                 return self.command(line)
             self.sentence(line)
+        except Cancelled:  # the operator cancelled it (the full-screen console): nothing changed
+            self.con.print(Text("  cancelled: nothing fused, nothing logged", style="yellow"))
         except ChatsearchError as e:
             self.con.print(Text(f"! {e}", style="red"))
         except Exception as e:  # noqa: BLE001 - the session must survive anything typed
@@ -150,7 +175,9 @@ class ChatLoop:
         self.ask()
 
     def _sentence(self, line: str) -> None:
+        self.phase("parsing")
         res = self.s.interpret(line)  # show what was understood before anything is fused
+        self.phase(self.grounding_phase(res.observations))
         if res.kind == "reply":
             self.reply(self.s.fuse(res))
             return
@@ -174,6 +201,39 @@ class ChatLoop:
         self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; entropy now {self.s.belief.entropy():.2f} bits")
         self.move(self.k)
 
+    def grounding_phase(self, obs) -> str:
+        """"grounding building 6 (first time)": a landmark not grounded before costs more."""
+        if not obs:
+            return "working"
+        names = sorted({o.landmark for o in obs})
+        first = [n for n in names if n not in self.grounded]
+        self.grounded.update(names)
+        return "grounding " + ", ".join(names) + (" (first time)" if first else "")
+
+    def landmarks_text(self) -> str:
+        from chatsearch.agent.answers import compass
+
+        m = self.s.world.map
+        mx, my = (m.bounds[0] + m.bounds[2]) / 2, (m.bounds[1] + m.bounds[3]) / 2
+        out = [f"{len(m.buildings)} buildings on {m.name} (numbered north to south, west to east):"]
+        for b in m.buildings:
+            c = b.footprint.centroid
+            where = ("in the middle" if max(abs(c.x - mx) / m.width, abs(c.y - my) / m.height) < 0.15
+                     else f"in the {compass(c.x - mx, c.y - my)}")
+            out.append(f"  {b.id}" + (f" ({b.name})" if getattr(b, "name", None) else "")
+                       + f": {where} of the map, {len(b.entrances)} entrance(s)")
+        return "\n".join(out)
+
+    @staticmethod
+    def relations_text() -> str:
+        from chatsearch.vocab import SYNONYMS
+
+        out = ["relations (phrases that mean the same in brackets; add \"not\" to negate):"]
+        for r in RELATIONS:
+            more = sorted(p for p, (rel, neg) in SYNONYMS.items() if rel == r and p != r)
+            out.append(f"  {r}" + (f" ({', '.join(more)})" if more else ""))
+        return "\n".join(out)
+
     def command(self, line: str) -> bool:
         cmd, *args = line.split()
         cmd = cmd.lower()
@@ -184,6 +244,10 @@ class ChatLoop:
             self.con.print(HELP)
         elif cmd == "/map":
             self.con.print(self.screen())
+        elif cmd == "/landmarks":
+            self.con.print(Text(self.landmarks_text()))
+        elif cmd == "/relations":
+            self.con.print(Text(self.relations_text()))
         elif cmd == "/run":
             self.move(STEP_LIMIT - s.step)
         elif cmd == "/step":

@@ -4,6 +4,10 @@ Colour terminals get two map rows per character row (the upper half block ``▀`
 north row as foreground, the south row as background), so cells stay square. Without colour
 (``NO_COLOR`` or a dumb terminal) each character shows the most important thing in its two
 rows as a glyph, explained by the legend.
+
+On a heatmap the heat ramp (black, red, orange, yellow) is used by nothing else: building
+outlines are one blue, entrances magenta, roads grey the heat under them and camera views tint
+it cyan, and the legend shows each of them.
 """
 
 from __future__ import annotations
@@ -29,13 +33,17 @@ ROAD_TINT = (128, 128, 128)
 BUILDING_COLOURS = ("#5f87af", "#5faf87", "#af875f", "#875faf", "#af5f5f", "#5fafaf")
 
 
-#: heat ramp (low -> high) for colour terminals: dark blue, purple, orange, yellow
-HEAT_ANCHORS = np.array([[12, 12, 40], [72, 24, 110], [180, 54, 90], [245, 125, 40], [252, 230, 90]], float)
+#: heat ramp (low -> high) for colour terminals: black, dark red, red, orange, yellow; no outline,
+#: entrance, road or camera colour of a heatmap is on it
+HEAT_ANCHORS = np.array([[14, 14, 14], [96, 16, 20], [190, 30, 30], [250, 128, 20], [255, 232, 96]], float)
+OUTLINE_COLOUR = "#5f87ff"     # building outlines on a heatmap
+HEAT_ENTRANCE_COLOUR = "#ff5fff"  # entrances on a heatmap
+CAMERA_TINT = (90, 200, 220)
 HEAT_GLYPHS = " .,:;+*%@"
 
 
 @lru_cache(maxsize=4096)
-def _tint(hex_colour: str, towards=(90, 200, 220), share: float = 0.35) -> str:
+def _tint(hex_colour: str, towards=CAMERA_TINT, share: float = 0.35) -> str:
     """``hex_colour`` mixed ``share`` of the way to a cyan tint (camera cones)."""
     rgb = [int(hex_colour[k:k + 2], 16) for k in (1, 3, 5)]
     return "#%02x%02x%02x" % tuple(int(round(a + share * (b - a))) for a, b in zip(rgb, towards))
@@ -53,25 +61,36 @@ HEAT_LUT = [heat_colour(k / 255.0) for k in range(256)]  # heat quantised to 256
 
 
 class MapView:
-    """Render ``m`` fitted to the console width (at most ``max_width`` columns).
+    """Render ``m`` fitted to the console width (at most ``max_width`` columns and, when given,
+    ``max_rows`` character rows: the map keeps its aspect and fits both).
 
     With ``heat`` (an [H, W] array on ``heat_grid``, row 0 south) the map becomes a heatmap:
-    every cell shows its value (scaled by ``heat_max``, default the array's maximum), buildings
-    are drawn as outlines with their numbers, ``highlight`` (a building id) in white."""
+    every cell shows its value scaled by ``heat_max`` (default the larger of the array's maximum
+    and ``heat_floor``, so a flat belief is drawn flat and dark, not at full heat), buildings are
+    drawn as outlines with their numbers, ``highlight`` (a building id) in white."""
 
     def __init__(self, m: Map, max_width: int | None = None, title: bool = True, heat: np.ndarray | None = None,
                  heat_grid: Grid | None = None, heat_max: float | None = None, highlight: str | None = None,
-                 caption: str | None = None, marks: list[tuple[float, float, str, str]] | None = None,
-                 shade: np.ndarray | None = None, legend_extra: str | None = None):
-        """``marks``: (x, y, glyph, colour) drawn over the map in order (later ones on top);
-        ``shade``: a bool mask on ``heat_grid`` (e.g. camera cones) tinted on colour terminals;
-        ``legend_extra``: a line appended to the legend (what the marks mean)."""
+                 caption: str | None = None, marks: list[tuple] | None = None,
+                 shade: np.ndarray | None = None, legend_extra: str | None = None, max_rows: int | None = None,
+                 legend: bool = True, heat_floor: float = 0.0, heat_label: str | None = None):
+        """``marks``: (x, y, text, colour[, background]) drawn over the map in order (later ones on
+        top), the text from the mark's column to the east; ``shade``: a bool mask on ``heat_grid``
+        (e.g. camera cones) tinted on colour terminals; ``legend_extra``: a line appended to the
+        legend (what the marks mean); ``legend=False`` leaves the legend out (``legend_lines``
+        gives it apart); ``heat_label``: what the heat ramp means (default its value range)."""
         self.marks, self.shade, self.legend_extra = marks or [], shade, legend_extra
-        self.map, self.max_width, self.title = m, max_width, title
-        self.heat, self.heat_grid, self.heat_max = heat, heat_grid, heat_max
-        self.highlight, self.caption = highlight, caption
+        self.map, self.max_width, self.title, self.max_rows = m, max_width, title, max_rows
+        self.heat, self.heat_grid, self.heat_max, self.heat_floor = heat, heat_grid, heat_max, heat_floor
+        self.highlight, self.caption, self.legend, self.heat_label = highlight, caption, legend, heat_label
         if heat is not None and (heat_grid is None or heat.shape != heat_grid.shape):
             raise ValueError("heat needs the grid it lives on (same shape)")
+
+    def heat_top(self) -> float:
+        """The heat value drawn at full heat."""
+        if self.heat_max:
+            return float(self.heat_max)
+        return max(float(np.max(self.heat)), float(self.heat_floor)) or 1.0
 
     def sampled_heat(self, grid: Grid) -> np.ndarray | None:
         """The heat resampled (nearest cell) onto the display grid, scaled to [0, 1]."""
@@ -81,8 +100,7 @@ class MapView:
         r, c = self.heat_grid.world_to_cell(X, Y)
         r = np.clip(r, 0, self.heat_grid.shape[0] - 1)
         c = np.clip(c, 0, self.heat_grid.shape[1] - 1)
-        top = self.heat_max if self.heat_max else float(np.max(self.heat)) or 1.0
-        return np.clip(self.heat[r, c] / top, 0.0, 1.0)
+        return np.clip(self.heat[r, c] / self.heat_top(), 0.0, 1.0)
 
     def sampled_shade(self, grid: Grid) -> np.ndarray | None:
         if self.shade is None or self.heat_grid is None:
@@ -92,21 +110,30 @@ class MapView:
         ok = (r >= 0) & (r < self.heat_grid.shape[0]) & (c >= 0) & (c < self.heat_grid.shape[1])
         return ok & self.shade[np.clip(r, 0, self.heat_grid.shape[0] - 1), np.clip(c, 0, self.heat_grid.shape[1] - 1)]
 
-    def mark_cells(self, grid: Grid, rows: int) -> dict[tuple[int, int], tuple[str, str]]:
-        """(character row, column) -> (glyph, colour) for the marks inside the map."""
+    def mark_cells(self, grid: Grid, rows: int) -> dict[tuple[int, int], tuple[str, str, str | None]]:
+        """(character row, column) -> (character, colour, background or None) for the marks
+        inside the map; a longer text runs east from its mark (cut at the map's edge)."""
         out = {}
-        for x, y, glyph, colour in self.marks:
+        for mk in self.marks:
+            x, y, text, colour = mk[:4]
+            bg = mk[4] if len(mk) > 4 else None
             r, c = grid.world_to_cell(x, y)
             if 0 <= r < grid.shape[0] and 0 <= c < grid.shape[1]:
-                out[(rows - 1 - int(r) // 2, int(c))] = (glyph, colour)
+                c0 = min(int(c), grid.shape[1] - len(text))
+                for k, ch in enumerate(text):
+                    if c0 + k >= 0:
+                        out[(rows - 1 - int(r) // 2, c0 + k)] = (ch, colour, bg)
         return out
 
     def layout(self, cols: int) -> tuple[Grid, int]:
-        """The display grid for ``cols`` character columns, and the number of character rows."""
+        """The display grid for ``cols`` character columns (fewer when ``max_rows`` would be
+        exceeded), and the number of character rows."""
         m = self.map
         cols = max(8, cols)
+        if self.max_rows:
+            cols = max(8, min(cols, int(2 * self.max_rows * m.width / m.height)))
         cell = m.width / cols
-        rows_cells = int(math.ceil(m.height / cell))
+        rows_cells = int(math.ceil(m.height / cell - 1e-9))
         rows_cells += rows_cells % 2
         return Grid((m.bounds[0], m.bounds[1]), cell, (rows_cells, cols)), rows_cells // 2
 
@@ -177,7 +204,7 @@ class MapView:
                         tcol = _tint(tcol) if shade[north, c] and top != BUILDING else tcol
                         bcol = _tint(bcol) if shade[south, c] and bot != BUILDING else bcol
                     if mark:
-                        line.append(mark[0], Style(color=mark[1], bgcolor=bcol, bold=True))
+                        line.append(mark[0], Style(color=mark[1], bgcolor=mark[2] or bcol, bold=True))
                     elif label:
                         bg = tcol if top == BUILDING else bcol
                         line.append(label, Style(color="white", bgcolor=bg, bold=True))
@@ -198,20 +225,34 @@ class MapView:
                 else:
                     line.append(label or GLYPHS[max(top, bot)])
             yield line
-        if heat is not None:
-            top = self.heat_max if self.heat_max else float(np.max(self.heat))
+        if self.legend:
+            yield from self.legend_lines(console)
+        if self.caption:
+            yield Text(self.caption)
+        if self.map.attribution and self.legend:
+            yield Text(self.map.attribution, style="dim")
+
+    def legend_lines(self, console: Console) -> list[Text]:
+        """The legend: every colour or glyph the map uses (and ``legend_extra``)."""
+        colour = not console.no_color and console.color_system is not None
+        heat = self.heat is not None
+        if heat:
+            what = self.heat_label or f"0 .. {self.heat_top():.3g}"
             if colour:
                 legend = Text("legend: ")
-                for v in np.linspace(0, 1, 12):
+                for v in np.linspace(0, 1, 10):
                     legend.append(" ", Style(bgcolor=heat_colour(v)))
-                legend.append(f" 0 .. {top:.3g}   ")
-                legend.append("  ", Style(bgcolor=BUILDING_COLOURS[0])).append(" building outline (number = id)  ")
-                legend.append("  ", Style(bgcolor=_tint(heat_colour(0.0), ROAD_TINT, 0.45))).append(" road  ")
-                legend.append("  ", Style(bgcolor=ENTRANCE_COLOUR)).append(" entrance")
+                legend.append(f" {what}   ")
+                legend.append("  ", Style(bgcolor=OUTLINE_COLOUR)).append(" building outline (number = id)  ")
+                legend.append(" ", Style(bgcolor=_tint(heat_colour(0.0), ROAD_TINT, 0.45)))
+                legend.append(" ", Style(bgcolor=_tint(heat_colour(1.0), ROAD_TINT, 0.45))).append(" road (heat greyed)  ")
+                legend.append("  ", Style(bgcolor=HEAT_ENTRANCE_COLOUR)).append(" entrance")
                 if self.shade is not None:
-                    legend.append("  ").append("  ", Style(bgcolor=_tint(heat_colour(0.0)))).append(" camera view")
+                    legend.append("  ").append(" ", Style(bgcolor=_tint(heat_colour(0.0))))
+                    legend.append(" ", Style(bgcolor=_tint(heat_colour(1.0)))).append(" camera view (heat tinted)")
             else:
-                legend = Text(f"legend: '{HEAT_GLYPHS}' = 0 .. {top:.3g} (low to high)   # building outline (number = id)"
+                legend = Text(f"legend: '{HEAT_GLYPHS}' = {what if self.heat_label else what + ' (low to high)'}"
+                              "   # building outline (number = id)"
                               "   e entrance" + ("   ' camera view, near zero" if self.shade is not None else ""))
         elif colour:
             legend = Text("legend: ")
@@ -220,23 +261,19 @@ class MapView:
             legend.append("  ", Style(bgcolor=ENTRANCE_COLOUR)).append(" entrance")
         else:
             legend = Text("legend: # building (number = id)   . road   e entrance")
-        yield legend
-        if self.legend_extra:
-            yield Text(self.legend_extra)
-        if self.caption:
-            yield Text(self.caption)
-        if self.map.attribution:
-            yield Text(self.map.attribution, style="dim")
+        return [legend] + ([Text(self.legend_extra)] if self.legend_extra else [])
 
     @staticmethod
     def _colour(kind: int, bidx: int, heat: float | None = None, highlight: int | None = None) -> str:
         if kind == BUILDING and highlight is not None and int(bidx) == highlight:
             return "#ffffff"
         if heat is not None and kind == ENTRANCE:
-            return ENTRANCE_COLOUR
+            return HEAT_ENTRANCE_COLOUR
         if heat is not None and kind == ROAD:
             return _tint(HEAT_LUT[int(heat * 255.0 + 0.5)], ROAD_TINT, 0.45)
-        if heat is not None and kind != BUILDING:
+        if heat is not None and kind == BUILDING:
+            return OUTLINE_COLOUR
+        if heat is not None:
             return HEAT_LUT[int(heat * 255.0 + 0.5)]
         if kind == BUILDING:
             return BUILDING_COLOURS[(int(bidx) - 1) % len(BUILDING_COLOURS)]

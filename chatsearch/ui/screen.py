@@ -1,7 +1,10 @@
-"""The chat's screen: the robot's belief as a heatmap with the robot, its path, the MAP
-estimate and the camera cones drawn on it, beside a panel of what the session knows.
+"""The chat's screen: the robot's belief as a heatmap with the robot, its path, the most likely
+cell and the numbered cameras drawn on it, beside a panel of what the session knows, in words.
 
-Wide terminals (>= 100 columns) get the panel on the right; narrow ones below the map.
+``SearchScreen`` prints as one rich renderable (scripted chats, ``/map``): wide terminals
+(>= 100 columns) get the panel on the right, narrow ones below the map. The full-screen console
+(``ui/console.py``) takes its parts apart: ``map_view`` fitted to a box, ``panel_lines`` and
+``legend_lines``. It reads only what a ``SearchSession`` (or a ``console.Snapshot`` of one) has.
 """
 
 from __future__ import annotations
@@ -12,20 +15,40 @@ from rich.table import Table
 from rich.text import Text
 
 from chatsearch.ui.mapview import MapView
+from chatsearch.ui.words import Describer, camera_feed
 
 PANEL_WIDTH = 38
-ROBOT, PATH, MAP_EST, TARGET, CAMERA, CAMERA_SEES = "R", "·", "X", "B", "c", "C"
+ROBOT, PATH, MAP_EST, TARGET = "R", "·", "X", "B"
+CAMERA_COLOUR = "#00d7ff"
+ROBOT_STYLE = ("#000000", "#00ff5f")    # (foreground, background)
+TARGET_STYLE = ("#000000", "#ffffff")
+MAP_EST_STYLE = ("#ffffff", "#000000")
+PATH_COLOUR = "#5fff87"
 
 
 def _plain(console: Console) -> bool:
     return console.no_color or console.color_system is None or not console.encoding.lower().startswith("utf")
 
 
+def camera_label(k: int, console: Console, sees: bool = False) -> str:
+    """Colour: the camera's number; no colour: ``c``, and ``C12`` for camera 12 seeing the bag."""
+    if console.no_color or console.color_system is None:
+        return f"C{k}" if sees else "c"
+    return str(k)
+
+
 def mark_legend(console: Console) -> str:
-    path = "o" if _plain(console) else PATH
-    view = "' marks what they see" if _plain(console) else "tinted: what they see"
-    return (f"{ROBOT} robot   {path} planned path   {MAP_EST} most likely cell (MAP)   {CAMERA} security camera "
-            f"({view})   {CAMERA_SEES} a camera that sees the bag   {TARGET} the bag, where a camera sees it")
+    if _plain(console):
+        return (f"{ROBOT} robot   o planned path   {MAP_EST} most likely cell   c security camera "
+                "(' marks what the cameras see)   C12 camera 12, which sees the bag   "
+                f"{TARGET} the bag, where a camera sees it")
+    return (f"{ROBOT} robot   {PATH} planned path   {MAP_EST} most likely cell   12 camera 12 (cyan number; "
+            f"tinted: what it sees; inverse: it sees the bag)   {TARGET} the bag, where a camera sees it")
+
+
+def belief_floor(s) -> float:
+    """The heat drawn at full heat is at least 10 x the flat belief: a flat belief stays dark."""
+    return 10.0 / max(1, int(s.world.reachable.sum()))
 
 
 class SearchScreen:
@@ -33,63 +56,80 @@ class SearchScreen:
     e.g. for ``/why`` (the likelihood of the last sentence)."""
 
     def __init__(self, session, heat=None, caption: str | None = None, status: str | None = None,
-                 feed: list[str] | None = None):
-        self.s, self.heat, self.caption, self.status, self.feed = session, heat, caption, status, feed or []
+                 feed: list[str] | None = None, describer: Describer | None = None):
+        self.s, self.heat, self.caption, self.status = session, heat, caption, status
+        self.feed = camera_feed(session) if feed is None else feed
+        self.describer = describer
 
-    def map_view(self, console: Console, width: int) -> MapView:
+    def map_view(self, console: Console, width: int, max_rows: int | None = None, legend: bool = True) -> MapView:
         s = self.s
         w = s.world
         g = w.grid
         marks = []
         seeing = s.cameras_seeing_target()
+        plain = _plain(console)
         for k, cam in enumerate(s.scenario.cameras, 1):
-            marks.append((cam.x, cam.y, CAMERA_SEES if k in seeing else CAMERA, "#5fd7ff"))
-        dot = "o" if _plain(console) else PATH
+            text = camera_label(k, console, k in seeing)
+            if k in seeing:
+                marks.append((cam.x, cam.y, text, "#000000", CAMERA_COLOUR))
+            else:
+                marks.append((cam.x, cam.y, text, CAMERA_COLOUR, "#000000"))
+        dot = "o" if plain else PATH
         for r, c in s.planned_path()[::2]:
             x, y = g.cell_to_world(r, c)
-            marks.append((float(x), float(y), dot, "#87ff87"))
+            marks.append((float(x), float(y), dot, PATH_COLOUR))
         if seeing:
-            marks.append((*s.scenario.target, TARGET, "#ff3030"))
-        if self.heat is None:
-            marks.append((*s.map_estimate(), MAP_EST, "#ffffff"))
-        marks.append((*s.robot_xy(), ROBOT, "#00ff5f"))
+            marks.append((*s.scenario.target, TARGET, *TARGET_STYLE))
+        if self.heat is None and not self.flat():
+            marks.append((*s.map_estimate(), MAP_EST, *MAP_EST_STYLE))
+        marks.append((*s.robot_xy(), ROBOT, *ROBOT_STYLE))
         shade = None
         if w.camera_views:
             import numpy as np
 
             shade = np.logical_or.reduce(w.camera_views)
         heat = s.belief.posterior if self.heat is None else self.heat
+        label = ("belief, low to high (flat: dark)" if self.heat is None else "likelihood 0 .. 1")
         return MapView(w.map, max_width=width, title=False, heat=heat, heat_grid=g,
                        heat_max=None if self.heat is None else 1.0, marks=marks, shade=shade,
-                       legend_extra=mark_legend(console), caption=self.caption)
+                       legend_extra=mark_legend(console), caption=self.caption, max_rows=max_rows,
+                       legend=legend, heat_floor=belief_floor(s) if self.heat is None else 0.0, heat_label=label)
+
+    def flat(self) -> bool:
+        return (self.describer or Describer(self.s.world)).is_flat(self.s.belief.posterior)
+
+    def belief_words(self) -> list[str]:
+        s = self.s
+        if getattr(s, "summary", None) is not None:  # a snapshot carries its words
+            return list(s.summary)
+        d = self.describer or Describer(s.world)
+        return d.belief(s.belief.posterior, s.places())
+
+    def panel_lines(self) -> list[Text]:
+        """What the session knows, most important first."""
+        s = self.s
+        out = [Text.assemble(("map ", "bold"), s.world.map.name, ("  step ", "bold"), f"{s.step}",
+                             ("  FOUND" if s.found else "", "bold green"))]
+        out.append(Text.assemble(("sentences ", "bold"), f"{len(s.sentences)} fused of {s.said} typed"))
+        for k, line in enumerate(self.belief_words()):
+            out.append(Text(line, style="bold yellow" if k == 0 else ""))
+        if s.last is not None:
+            out.append(Text("last: ", style="bold").append(s.last.text[:200]))
+            for o in s.last.observations:
+                out.append(Text(f"  {'NOT ' if o.negated else ''}{o.relation} {o.landmark} ({o.target})",
+                                style="green" if s.last.fused else "yellow"))
+            if s.last.error:
+                out.append(Text(f"  ! {s.last.error}", style="red"))
+        for line in self.feed:
+            out.append(Text(line, style="cyan"))
+        out.append(Text.assemble(("parser ", "bold"), getattr(s.parser, "name", "?"), ("  grounder ", "bold"),
+                                 getattr(s.grounder, "name", "?")))
+        if self.status:
+            out.append(Text(self.status, style="bold"))
+        return out
 
     def panel(self) -> Panel:
-        s = self.s
-        t = Table.grid(padding=(0, 1))
-        t.add_column(style="bold", no_wrap=True)
-        t.add_column()
-        t.add_row("map", s.world.map.name)
-        t.add_row("step", f"{s.step}" + ("  FOUND" if s.found else ""))
-        t.add_row("sentences", f"{len(s.sentences)} fused of {s.said} typed")
-        t.add_row("entropy", f"{s.belief.entropy():.2f} bits")
-        x, y = s.map_estimate()
-        t.add_row("MAP", f"({x:.0f}, {y:.0f}) m")
-        t.add_row("parser", getattr(s.parser, "name", "?"))
-        t.add_row("grounder", getattr(s.grounder, "name", "?"))
-        body = [t]
-        if s.last is not None:
-            last = Text("last: ", style="bold").append(s.last.text[:200])
-            body.append(last)
-            for o in s.last.observations:
-                body.append(Text(f"  {'NOT ' if o.negated else ''}{o.relation} {o.landmark} ({o.target})",
-                                 style="green" if s.last.fused else "yellow"))
-            if s.last.error:
-                body.append(Text(f"  ! {s.last.error}", style="red"))
-        for line in self.feed:
-            body.append(Text(line, style="cyan"))
-        if self.status:
-            body.append(Text(self.status, style="bold"))
-        return Panel(Group(*body), title="chatsearch", width=PANEL_WIDTH)
+        return Panel(Group(*self.panel_lines()), title="chatsearch", width=PANEL_WIDTH)
 
     def __rich_console__(self, console: Console, options: ConsoleOptions) -> RenderResult:
         width = options.max_width
