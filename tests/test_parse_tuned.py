@@ -11,7 +11,7 @@ from chatsearch.parse.base import ParseContext
 from chatsearch.parse.corpus import generate
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
 from chatsearch.parse.spans import spans, words
-from chatsearch.parse.tuned import build_utterance, grammar_for, read_answer
+from chatsearch.parse.tuned import answer_fits, build_utterance, grammar_for, read_answer
 from chatsearch.parse.utterance import Fact, apply_correction
 from chatsearch.vocab import Observation
 
@@ -65,6 +65,20 @@ def test_read_answer_and_grammar():
     from llama_cpp import LlamaGrammar
 
     LlamaGrammar.from_string(g, verbose=False)  # llama.cpp accepts it
+
+
+def test_answer_fits_exactly_the_grammars_strings():
+    text, tg = "the bag is not near building 4, maybe behind the library", ("bag", "red car")
+    for ok in (" observation", " observation | bag not near @ building 4 | red car behind @ library",
+               " correction | bag same @ same", " question | bag in front of @ 4"):
+        assert answer_fits(ok, text, tg), ok
+    for bad in ("observation", " observation |", " observation | bag near @ the library",  # no article
+                " observation | dog near @ building 4", " observation | bag nearby @ building 4",
+                " observation | bag near @ building 5", " observation | bag near @ building 4\nmore",
+                " statement", " observation | bag not not near @ 4", " observation | red car not @ 4"):
+        assert not answer_fits(bad, text, tg), bad
+    for e in generate(300, seed=5):  # every corpus answer is a string of its sentence's grammar
+        assert answer_fits(" " + e.answer, e.sentence, e.targets), e
 
 
 def test_utterances_fuse_only_observations_and_report_the_rest():
@@ -134,6 +148,23 @@ def test_tuned_parser_on_each_kind(tuned, sentence, kind, fused):
 
 
 @pytest.mark.llm
+def test_decoding_without_the_grammar_first_gives_the_grammars_answers(tuned):
+    lines = ["bag's behind 6 i think", "the red car is on lavaca while the blue one is behind taylor hall",
+             "is it inside 3??", "no sign of it near barley house, maybe north of 14", "robot go to 9",
+             "sorry, I meant 5", "it's by the fence next to the library"]
+    for line in lines:
+        ctx = ParseContext(LMS, ("red car", "blue car") if "car" in line else ("bag",))
+        tuned.grammar_first = True
+        fast = tuned.raw(line, ctx)
+        tuned.grammar_first = False
+        try:
+            slow = tuned.raw(line, ctx)
+        finally:
+            tuned.grammar_first = True
+        assert fast == slow and answer_fits(slow, line, ctx.targets), (line, fast, slow)
+
+
+@pytest.mark.llm
 def test_tuned_parser_keeps_what_it_can_use(tuned):
     u = tuned.parse_utterance("It's north of 14, near the fence", ParseContext(LMS, ("bag",)))
     assert u.fusable() == [Observation("bag", "north of", "building 14")] and u.unknown, u.raw
@@ -172,6 +203,7 @@ def test_cli_parse_with_landmarks_and_details(tmp_path, capsys):
     assert s["accuracy"] == sum(r["ok"] for r in rows) / 2 and s["dangerous"] == sum(bool(r["dangerous"]) for r in rows)
 
 
+@pytest.mark.slow
 def test_cli_landmarks_bad_input_one_line(tmp_path):
     import subprocess
     import sys
@@ -236,6 +268,7 @@ def test_resolve_numbers_before_pointers():
     assert resolve("the two buildings", LMS) != Resolved("building 2")
 
 
+@pytest.mark.slow
 def test_the_shipped_adapter_was_trained_on_this_corpus():
     """`chatsearch train --arch parser` regenerates the corpus the shipped adapter saw."""
     from chatsearch.parse.corpus import corpus_digest

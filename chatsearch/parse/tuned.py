@@ -75,6 +75,28 @@ def grammar_for(text: str, targets) -> str:
     ])
 
 
+def answer_fits(answer: str, text: str, targets) -> bool:
+    """Whether ``answer`` is a complete string of ``grammar_for(text, targets)``'s language.
+
+    A greedy answer decoded without the grammar that fits it is the answer decoding under the
+    grammar gives: every prefix of it was allowed, so at each step the most likely token was
+    allowed, and the grammar changed nothing (``TunedParser.raw`` decodes without it first)."""
+    if not answer.startswith(" "):
+        return False
+    parts = answer[1:].split(" | ")
+    if parts[0] not in KINDS:
+        return False
+    places = set(spans(text)) | {SAME}
+    rels = RELATIONS + (SAME,)
+    for f in parts[1:]:
+        head, sep, place = f.partition(" @ ")
+        if not sep or place not in places:
+            return False
+        if not any(head == f"{t} {neg}{r}" for t in targets for neg in ("", "not ") for r in rels):
+            return False
+    return True
+
+
 def read_answer(answer: str, targets) -> tuple[str, list[Fact]]:
     """(kind, facts) of a model answer; a fact cut short by the token budget is dropped."""
     parts = [p.strip() for p in answer.strip().split(" | ")]
@@ -139,14 +161,16 @@ class TunedParser:
     """``parse_utterance(text, context)`` with the LoRA-tuned GGUF (module docstring).
 
     ``adapter=None`` uses the shipped adapter; ``adapter=False`` runs the base model alone under
-    the same grammar (the "untuned" row of the ablation). ``n_threads`` are llama.cpp's threads:
+    the same grammar (the "untuned" row of the ablation). ``grammar_first`` (the default) decodes
+    without the grammar and checks the answer against it, decoding under it only when the answer
+    does not fit: the same answers, at about half the cost per token. ``n_threads`` are llama.cpp's threads:
     one by default, which measured faster than two on idle cores (benchmarks/bench_parse.py).
     """
 
     name = "llm"
 
     def __init__(self, model_path: str | Path | None = None, adapter: str | Path | None | bool = None,
-                 n_threads: int = 1, max_tokens: int = 96, few_shot: bool = False):
+                 n_threads: int = 1, max_tokens: int = 96, few_shot: bool = False, grammar_first: bool = True):
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # a busy machine: do not spin
         from llama_cpp import Llama
 
@@ -164,7 +188,11 @@ class TunedParser:
         except (ValueError, RuntimeError) as e:
             raise ModelNotFound(f"{self.model_path}: llama.cpp cannot load it ({e}); is the file complete?") from None
         self.max_tokens = max_tokens
+        #: decode without the grammar first and keep the answer when it fits the grammar (the
+        #: same answer as decoding under it: ``answer_fits``); else decode again under it
+        self.grammar_first = grammar_first
         self.calls = 0
+        self.constrained = 0  # answers that needed the grammar
         self.prefix = ""
         if few_shot:
             from chatsearch.parse.finetune import prompt_text
@@ -183,10 +211,16 @@ class TunedParser:
 
             raise InputTooLong(f"that line is {n} tokens long; the parser reads at most {N_CTX - self.max_tokens} "
                                "(one or two sentences at a time)")
+        self.calls += 1
+        if self.grammar_first:  # the grammar costs about as much per token as the model: check after
+            out = self.llm.create_completion(prompt, max_tokens=self.max_tokens, temperature=0.0, seed=0)
+            answer = out["choices"][0]["text"]
+            if out["choices"][0].get("finish_reason") == "stop" and answer_fits(answer, text, ctx.targets):
+                return answer
+            self.constrained += 1
         g = LlamaGrammar.from_string(grammar_for(text, ctx.targets), verbose=False)
         out = self.llm.create_completion(prompt, grammar=g, max_tokens=self.max_tokens,
                                          temperature=0.0, seed=0)
-        self.calls += 1
         text = out["choices"][0]["text"]
         if out["choices"][0].get("finish_reason") == "length" and " | " in text:
             text = text.rsplit(" | ", 1)[0]  # the token budget cut the last fact short: drop it
