@@ -22,6 +22,7 @@ DATA = ROOT / "tests" / "data"
 SETS = {
     "external-a": "parse_external_a.jsonl",
     "external-c": "parse_external_c.jsonl",
+    "external-d": "parse_external_d.jsonl",
     "external-dev": "parse_external_dev.jsonl",
     "dev": "parse_dev.jsonl",
     "dev2": "parse_dev2.jsonl",

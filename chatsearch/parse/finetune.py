@@ -2,10 +2,12 @@
 
 ``chatsearch train --arch parser`` runs ``train_adapter``: it loads the GGUF into torch with
 ``transformers`` (dequantised to float32), adds a LoRA adapter with ``peft`` on every attention
-and MLP projection, trains it on ``chatsearch.parse.corpus`` (loss on the answer tokens only,
-bfloat16 autocast on the CPU), and converts the adapter to GGUF with llama.cpp's own
-``convert_lora_to_gguf.py`` so that ``Llama(model_path=..., lora_path=...)`` loads it over the
-quantised base. The packages it needs are the ``train`` extra; none is needed at run time.
+and MLP projection, trains it on ``chatsearch.parse.corpus`` (loss on the answer tokens only;
+bfloat16 autocast on a CPU that computes in bfloat16 natively, float32 elsewhere: emulated
+bfloat16 measured seven times slower than float32 on an AVX2-only CPU), and converts the
+adapter to GGUF with llama.cpp's own ``convert_lora_to_gguf.py`` so that
+``Llama(model_path=..., lora_path=...)`` loads it over the quantised base. The packages it
+needs are the ``train`` extra; none is needed at run time.
 """
 
 from __future__ import annotations
@@ -83,7 +85,9 @@ def train_adapter(out: Path, n_examples: int = 12000, epochs: float = 1.0, batch
     model = get_peft_model(model, LoraConfig(r=rank, lora_alpha=alpha, lora_dropout=0.0, target_modules=list(LORA_TARGETS),
                                              task_type="CAUSAL_LM"))
     n_train = sum(p.numel() for p in model.parameters() if p.requires_grad)
-    log(f"LoRA r={rank}: {n_train:,} trainable parameters")
+    bf16 = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    precision = "bfloat16 autocast" if bf16 else "float32"
+    log(f"LoRA r={rank}: {n_train:,} trainable parameters; {precision} ({threads} threads)")
     data = [encode(tok, e) for e in generate(n_examples, seed)]
     val = [encode(tok, e) for e in generate(300, seed + 10_000)]
     rng = random.Random(seed)
@@ -132,7 +136,7 @@ def train_adapter(out: Path, n_examples: int = 12000, epochs: float = 1.0, batch
     def val_loss():
         model.eval()
         tot, n = 0.0, 0
-        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             for i in range(0, len(val), 32):
                 ids, lab, att = collate(val[i:i + 32])
                 k = int((lab[:, 1:] != -100).sum())
@@ -146,7 +150,7 @@ def train_adapter(out: Path, n_examples: int = 12000, epochs: float = 1.0, batch
     done = 0
     for s, b in enumerate(batches()):
         ids, lab, att = collate([data[k] for k in b])
-        with torch.autocast("cpu", dtype=torch.bfloat16):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             loss = loss_of(ids, lab, att)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -174,7 +178,7 @@ def train_adapter(out: Path, n_examples: int = 12000, epochs: float = 1.0, batch
 
     meta = {"base": gguf_path.name, "corpus_digest": corpus_digest(n_examples, seed), "rank": rank, "alpha": alpha, "examples": n_examples, "steps": done,
             "batch": batch, "lr": lr, "seed": seed, "train_minutes": round((time.time() - t1) / 60, 1),
-            "trainable_parameters": n_train, "history": history}
+            "trainable_parameters": n_train, "precision": precision, "threads": threads, "history": history}
     (out / "train_meta.json").write_text(json.dumps(meta, indent=1))
     base_dir = out / "base-config"
     base_dir.mkdir(exist_ok=True)
