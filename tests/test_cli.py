@@ -57,6 +57,7 @@ def test_usage_error_is_one_line():
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "invalid int value" in r.stderr
 
 
+@pytest.mark.slow
 def test_console_script_and_module_agree(tmp_path):
     p = tmp_path / "bad.osm"
     p.write_text("<osm><node id=")
@@ -66,6 +67,7 @@ def test_console_script_and_module_agree(tmp_path):
         assert r.returncode == 2 and "not a readable OSM file" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_a_large_map_is_refused_with_how_to_cut_it_and_the_cut_searches(tmp_path, capsys):
     from conftest import ROOT
 

@@ -130,6 +130,7 @@ def test_a_leading_yes_or_no_keeps_the_rest_and_sentences_are_no_short_reply():
 
 
 # -- the robot's questions ------------------------------------------------------------------
+@pytest.mark.slow
 def test_a_question_answered_no_fuses_the_negated_observation(rules, tmp_path):
     log = SessionLog(tmp_path / "q.jsonl")
     s = session(rules, log=log)
@@ -192,6 +193,7 @@ def test_a_question_is_not_fused_even_with_a_question_open(rules):
     assert s.open_question is not None  # the operator may ignore it
 
 
+@pytest.mark.slow
 def test_undo_takes_back_a_fused_answer_and_resume_reproduces_the_belief(rules, tmp_path):
     path = tmp_path / "r.jsonl"
     log = SessionLog(path)

@@ -11,12 +11,13 @@ def world():
     return World(random_scenario(DEFAULT_MAP, 2))
 
 
-@pytest.mark.parametrize("mode", ["robot-only", "uninformed"])
+@pytest.mark.parametrize("mode", [pytest.param("robot-only", marks=pytest.mark.slow), "uninformed"])
 def test_episode_finds_the_target(world, mode):
     res = run_episode(world, mode, np.random.default_rng(0), step_limit=3000)
     assert res.found and 0 < res.steps <= 3000 and res.mode == mode
 
 
+@pytest.mark.slow
 def test_truthful_human_helps(world):
     """A (simulated) operator who says 'near the target' once beats searching blind."""
     tr, tc = world.target_cell
@@ -40,6 +41,7 @@ def test_step_limit_and_bad_mode(world):
     assert set(MODES) == {"human-robot", "robot-only", "human-only", "uninformed"}
 
 
+@pytest.mark.slow
 def test_operator_text_parses_and_helps(world):
     from chatsearch.ground.expert import ExpertGrounder
     from chatsearch.parse.rules import RuleParser
@@ -57,6 +59,7 @@ def test_operator_text_parses_and_helps(world):
     assert speaker.parse_errors <= len(speaker.transcript)
 
 
+@pytest.mark.slow
 def test_experiment_runs_caches_and_resumes(tmp_path):
     from chatsearch.sim.experiment import ExperimentConfig, run_experiment, success_curve, summarize
 
@@ -85,6 +88,7 @@ def test_experiment_bad_config():
         ExperimentConfig(modes=("telepathy",))
 
 
+@pytest.mark.slow
 def test_experiment_cli(tmp_path, monkeypatch, capsys):
     import json
 
@@ -127,6 +131,7 @@ def test_experiment_ray_bad_address(tmp_path):
         list(run_experiment(cfg, root=tmp_path, ray_address="ray://127.0.0.1:1"))
 
 
+@pytest.mark.slow
 def test_experiment_scenario_file(tmp_path, monkeypatch, capsys):
     import json
 

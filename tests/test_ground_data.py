@@ -226,6 +226,7 @@ def test_crowd_oracle_is_the_floor():
     assert m["oracle"]["mean_nll"] < m["defaults"]["mean_nll"] + 0.05
 
 
+@pytest.mark.slow
 def test_dihedral_image_equals_rasterising_the_turned_map():
     """The training augmentation flips/turns the rasterised window; that must be the window of
     the mirrored/turned map (``dihedral_map``), with the same queries and relabelled compass."""
