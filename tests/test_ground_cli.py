@@ -61,6 +61,41 @@ def test_train_fplgn_writes_weights_with_metadata(small_models):
     assert meta["command"].startswith("chatsearch ") and meta["train_config"]["stage"]["3"]["lr"] == 5e-5
 
 
+def test_train_fplgn_stage_3_on_a_crowd_file_of_ones_own(small_data, small_models, tmp_path, capsys, monkeypatch):
+    """`train --arch fplgn --crowd FILE --crowd-test FILE`: stage 3 only, from the given weights,
+    on the file's judgements; the held-out file scores the trained weights, the start and the
+    expert."""
+    from chatsearch.ground.fplgn import load_weights
+
+    monkeypatch.setenv("CHATSEARCH_MODELS", str(small_models))
+    out = tmp_path / "out"
+    crowd, test = small_data / "crowd_train.csv", small_data / "crowd_test.csv"
+    assert main(["train", "--arch", "fplgn", "--crowd", str(crowd), "--crowd-test", str(test), "--small",
+                 "--epochs", "1", "--device", "cpu", "--out", str(out), "--runs", str(tmp_path / "runs")]) == 0
+    net, meta = load_weights(out / "fplgn.safetensors", "fplgn")
+    assert meta["stages"] == [3] and meta["crowd_file"] == str(crowd) and meta["crowd_digest"]
+    assert meta["init"] == str(small_models / "fplgn.safetensors")  # the installed weights: the start
+    scores = json.loads((out / "fplgn.crowd-test.json").read_text())
+    assert set(scores["models"]) == {"fplgn (trained)", f"fplgn (start: {meta['init']})", "expert (shipped)"}
+    assert scores["n"] == sum(1 for _ in test.open()) - 1
+    assert "mean NLL" in capsys.readouterr().out
+
+
+def test_train_on_a_bad_crowd_file_is_one_line_before_any_work(small_data, tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    rows = (small_data / "crowd_train.csv").read_text().splitlines()
+    bad.write_text("\n".join(rows[:3] + [rows[3].replace(rows[3].split(",")[0], "no-such-region", 1)]) + "\n")
+    assert main(["train", "--arch", "fplgn", "--crowd", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "row 4" in err[0] and "Traceback" not in err[0]
+    one = tmp_path / "one.csv"  # one region: no region left to validate on
+    region = rows[1].split(",")[0]
+    one.write_text("\n".join([rows[0]] + [r for r in rows[1:] if r.split(",")[0] == region][:50]) + "\n")
+    assert main(["train", "--arch", "fplgn", "--crowd", str(one), "--small", "--out", str(tmp_path / "o")]) == 2
+    assert "at least 2 regions" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "fplgn.safetensors").exists()
+
+
 def test_train_expert_writes_parameters(small_models):
     saved = json.loads((small_models / "expert_params.json").read_text())
     assert set(saved["relations"]) >= {"near", "in front of", "west of"} and saved["judgements"] > 0

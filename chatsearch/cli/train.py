@@ -22,16 +22,39 @@ def _train(args) -> int:
 
     if args.arch == "parser":
         return _train_parser(args)
+    if args.stage is None:  # a crowd of one's own: stage 3 from the shipped weights; else the curriculum
+        args.stage = "3" if args.crowd and args.arch != "expert" else "all"
+    if args.crowd_test and args.arch == "expert":
+        raise ChatsearchError("--crowd-test is for --arch fplgn or clgn; score the expert with "
+                              "`chatsearch evaluate --crowd FILE`")
+    crowd = crowd_test = None
+    if args.crowd:  # every row checked before any long work
+        crowd = load_crowd_csv(args.crowd)
+    if args.crowd_test:
+        crowd_test = load_crowd_csv(args.crowd_test)
     init = None
     if args.arch != "expert" and args.init:  # check the file before any long work
         from chatsearch.ground.fplgn import load_weights
 
         init = load_weights(args.init, args.arch)[0].state_dict()
-    paths = build_data(args)
+    elif args.arch != "expert" and args.crowd and args.stage == "3":
+        from chatsearch.ground.fplgn import WEIGHTS, load_weights
+        from chatsearch.paths import models_dir
+
+        shipped = models_dir() / WEIGHTS[args.arch]
+        if not shipped.is_file():
+            raise ChatsearchError(f"{shipped}: no shipped {args.arch} weights to start stage 3 from; "
+                                  "give --init FILE or train the whole curriculum with --stage all")
+        args.init = str(shipped)
+        init = load_weights(shipped, args.arch)[0].state_dict()
     out = Path(args.out) if args.out else runs_dir()
+    if args.arch != "expert" and crowd is not None and args.stage == "3":
+        paths = None  # stage 3 on the user's crowd needs none of the simulated data
+    else:
+        paths = build_data(args)
     out.mkdir(parents=True, exist_ok=True)
     if args.arch == "expert":
-        crowd = load_crowd_csv(args.crowd or paths.crowd_train)
+        crowd = crowd or load_crowd_csv(paths.crowd_train)
         t = time.perf_counter()
         with RichProgress() as prog:
             ex, train_nll = fit_expert(crowd, restarts=args.restarts, seed=args.seed, progress=prog)
@@ -45,7 +68,35 @@ def _train(args) -> int:
         print(f"fitted expert parameters ({len(crowd)} judgements, {wall:.0f} s) -> {dest}")
         _install(args, dest)
         return 0
-    return _install(args, _train_lgn(args, paths, out, init))
+    made = _train_lgn(args, paths, out, init)
+    if crowd_test is not None:
+        _score(args, made, crowd_test)
+    return _install(args, made)
+
+
+def _score(args, made, crowd) -> None:
+    """--crowd-test: the trained weights, the weights they started from and the shipped expert,
+    scored on the held-out crowd file (mean NLL per judgement, lower is better)."""
+    from chatsearch.ground.fplgn import LGNGrounder
+    from chatsearch.lab.evaluate import evaluate
+    from chatsearch.registry import create
+
+    models = {f"{args.arch} (trained)": LGNGrounder.load(args.arch, str(made))}
+    if args.init:
+        models[f"{args.arch} (start: {args.init})"] = LGNGrounder.load(args.arch, args.init)
+    try:
+        models["expert (shipped)"] = create("grounder", "expert")
+    except ChatsearchError as e:
+        print(f"expert: not scored ({e})")
+    with RichProgress() as prog:
+        ev = evaluate(models, crowd, progress=prog)
+    summary = ev.summary()
+    print(f"held-out crowd {args.crowd_test}: {len(crowd)} judgements")
+    for name, m in summary["models"].items():
+        print(f"  {name:40s} mean NLL {m['mean_nll']:.4f} (sd {m['sd_nll']:.4f})")
+    dest = made.with_suffix(".crowd-test.json")
+    dest.write_text(json.dumps({"crowd_test": str(args.crowd_test), **summary}, indent=1) + "\n")
+    print(f"scores -> {dest}")
 
 
 def _install(args, made) -> int:
@@ -108,16 +159,19 @@ def _train_lgn(args, paths, out, init):
     else:
         device = args.device
     stages = (1, 2, 3) if args.stage == "all" else (int(args.stage),)
-    tcfg = TrainConfig(arch=args.arch, stages=stages, seed=args.seed, device=device)
+    tcfg = TrainConfig(arch=args.arch, stages=stages, seed=args.seed, device=device, crowd=args.crowd)
     if args.epochs or args.lr:
         tcfg.stage = {k: StageConfig(args.epochs or v.epochs, args.lr or v.lr, v.patience, v.step, v.gamma,
                                      v.batch_images) for k, v in tcfg.stage.items()}
     if getattr(args, "small", False):
         tcfg.max_images = 16
     name = args.name or args.arch
-    meta = json.loads(paths.meta.read_text())
+    from chatsearch.registry import file_digest
+
     common = {"arch": args.arch, "name": name, "stages": list(stages), "seed": args.seed,
-              "data_digest": meta["digest"], "train_config": tcfg.to_dict(), "device": device,
+              "data_digest": json.loads(paths.meta.read_text())["digest"] if paths else None,
+              "crowd_file": args.crowd, "crowd_digest": file_digest(args.crowd) if args.crowd else None,
+              "init": args.init, "train_config": tcfg.to_dict(), "device": device,
               "command": "chatsearch " + " ".join(sys.argv[1:])}
     con = Console(stderr=True)
     net = history = wall = None
@@ -153,8 +207,9 @@ def add(sub) -> None:
     t = sub.add_parser("train", help="train or fit a grounder, or the parser's adapter")
     t.add_argument("--arch", choices=["fplgn", "clgn", "expert", "parser"], default="fplgn",
                    help="a grounder, or parser: the LoRA adapter of the LLM parser (needs the train extra)")
-    t.add_argument("--stage", choices=["1", "2", "3", "all"], default="all",
-                   help="curriculum stage(s) to train (FP-LGN/C-LGN); a single stage starts from --init or scratch")
+    t.add_argument("--stage", choices=["1", "2", "3", "all"], default=None,
+                   help="curriculum stage(s) to train (FP-LGN/C-LGN; default: all, or 3 with --crowd); a single "
+                        "stage starts from --init, from the shipped weights (stage 3 with --crowd) or from scratch")
     t.add_argument("--init", default=None, help="start from these weights (a .safetensors file)")
     t.add_argument("--name", default=None, help="output file name (default: the arch), e.g. fplgn_stage3only")
     t.add_argument("--epochs", type=int, default=None, help="cap every stage at this many epochs")
@@ -166,7 +221,10 @@ def add(sub) -> None:
     t.add_argument("--out", default=None, help="where to write the weights/parameters (default: the runs directory)")
     t.add_argument("--install", action="store_true",
                    help="also replace the shipped weights/parameters of the installed package with the result")
-    t.add_argument("--crowd", default=None, help="fit on this crowd CSV instead of the simulated training crowd")
+    t.add_argument("--crowd", default=None, help="fit the expert, or train FP-LGN / C-LGN's stage 3, on this crowd "
+                   "CSV (e.g. a real study) instead of the simulated training crowd; validation split by region")
+    t.add_argument("--crowd-test", default=None, help="FP-LGN / C-LGN: after training, score the trained and the "
+                   "starting weights and the shipped expert on this held-out crowd CSV")
     t.add_argument("--restarts", type=int, default=2, help="expert fit: optimiser starts per relation")
     t.add_argument("--seed", type=int, default=0)
     data_args(t)

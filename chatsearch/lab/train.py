@@ -18,6 +18,7 @@ from typing import Iterator
 import numpy as np
 import torch
 
+from chatsearch.errors import ChatsearchError
 from chatsearch.ground.dihedral import dihedral_map, dihedral_relation, dihedral_relation_index, dihedral_window
 from chatsearch.lab.data import DataPaths, PointSet, load_crowd_csv, resolve_map
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
@@ -133,6 +134,7 @@ class TrainConfig:
     augment: tuple[int, ...] = (1, 2, 3)  # stages whose training images get a random dihedral turn
     max_images: int | None = None   # cap per stage (tests)
     threads: int | None = None
+    crowd: str | None = None  # stage 3's judgements: a crowd CSV (default: the simulated training crowd)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -152,9 +154,12 @@ def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig)
         if tcfg.max_images:
             train, val = train[:tcfg.max_images], val[:max(2, tcfg.max_images // 4)]
         return (lambda epoch: train), val
-    crowd = load_crowd_csv(paths.crowd_train)
+    crowd = load_crowd_csv(tcfg.crowd or paths.crowd_train)
     ps = PointSet.from_crowd(crowd)
     regions = list(ps.maps)
+    if len(regions) < 2:
+        raise ChatsearchError(f"{tcfg.crowd or paths.crowd_train}: stage 3 needs judgements on at least 2 regions "
+                              f"(its validation split is by region); this file has {len(regions)}")
     val_idx = set(rng.choice(len(regions), size=min(tcfg.val_regions, len(regions) - 1), replace=False).tolist())
     tr_idx = set(range(len(regions))) - val_idx
     val = images_from(ps, lcfg, val_idx)
