@@ -227,12 +227,18 @@ def _read_until(fd, needle: bytes, timeout: float = 60.0) -> bytes:
 @pytest.mark.llm
 @pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a POSIX pseudo-terminal")
-def test_real_chat_in_a_pseudo_terminal(tmp_path):
+def test_real_chat_in_a_small_pseudo_terminal_gets_the_line_prompt(tmp_path):
+    """Under 60 x 14 the full-screen console (``test_console_pty.py``) does not fit: the chat
+    prompts one line at a time and prints its transcript."""
+    import fcntl
     import pty
+    import struct
+    import termios
 
     log = tmp_path / "pty.jsonl"
     master, slave = pty.openpty()
-    env = {**os.environ, "TERM": "xterm-256color", "COLUMNS": "120", "LINES": "60", "PROMPT_TOOLKIT_NO_CPR": "1"}
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 20, 50, 0, 0))
+    env = {**os.environ, "TERM": "xterm-256color", "COLUMNS": "50", "LINES": "20", "PROMPT_TOOLKIT_NO_CPR": "1"}
     proc = subprocess.Popen([sys.executable, "-m", "chatsearch", "chat", "--grounder", "expert", "--steps", "3",
                              "--log", str(log)], stdin=slave, stdout=slave, stderr=slave, env=env, close_fds=True)
     os.close(slave)

@@ -505,26 +505,28 @@ class SearchSession:
         self.sentences.append(_Sentence(text, obs, log_l, np.prod(Ls, axis=0), reply, unseen))
         self._replan = True
 
-    def reground(self, grounder=None) -> int:
-        """Ground every held sentence again, with ``grounder`` (which becomes the session's) or
-        the session's own, and recompute the belief: what a grounder that was standing in for
-        another (the expert while FP-LGN loads) fused is then as if the other had fused it.
-        Returns the number of sentences grounded again."""
+    def reground(self, grounder=None, landmarks=None) -> int:
+        """Ground the held sentences again (those about any of ``landmarks``, default all), with
+        ``grounder`` (which becomes the session's) or the session's own, and recompute the
+        belief: what a grounder that was standing in for another (the expert while FP-LGN loads)
+        fused is then as if the other had fused it. Returns the number of sentences grounded again."""
         from chatsearch.ground.base import observation_likelihood
         from chatsearch.agent.questions import unseen_likelihood
 
         if grounder is not None:
             self.grounder = grounder
-        for x in self.sentences:
+        todo = [x for x in self.sentences
+                if landmarks is None or any(o.landmark in landmarks for o in x.observations)]
+        for x in todo:
             Ls = [observation_likelihood(self.grounder, o, self.world.map, self.world.grid) for o in x.observations]
             if x.unseen:
                 Ls.append(unseen_likelihood(self.world.camera_views, self.world.grid.shape))
             with np.errstate(divide="ignore"):
                 x.log_l = np.log(human_likelihood(Ls, self.epsilon))
             x.raw = np.prod(Ls, axis=0)
-        if self.sentences:
+        if todo:
             self._recompute()
-        return len(self.sentences)
+        return len(todo)
 
     def undo(self) -> _Sentence | None:
         """Drop the last fused sentence; the belief is recomputed from the rest."""

@@ -20,19 +20,22 @@ from rich.text import Text
 from chatsearch.agent.session import Cancelled
 from chatsearch.errors import ChatsearchError
 from chatsearch.sim.episode import STEP_LIMIT
+from chatsearch.ui.complete import COMMANDS
 from chatsearch.ui.screen import SearchScreen
 from chatsearch.ui.words import Describer
 from chatsearch.vocab import RELATIONS
 
 HELP = """\
-Type where you think the bag is, e.g. "the bag is near building 3" or "it's not in front of
-building 8"; the robot fuses it and searches. Places by name work too ("behind the library").
-A correction on its own line ("sorry, I meant 5") replaces the sentence before it. Questions,
-orders and remarks about others are never fused. Ask the robot: "where are you?", "where are you
-going?", "how long have you searched?", "did you check behind 4?", "where do you think it is?",
-"what did I tell you?". When a yes/no answer would help, the robot asks ("Is the bag near
-building 7?"): answer yes, no or not sure (or say anything else; you may ignore it); /undo takes
-a fused answer back. Commands:
+Type where you think the bag is, e.g. "the bag is near building 3" or "it's
+not in front of building 8"; the robot fuses it and searches. Places by name
+work too ("behind the library"). A correction on its own line ("sorry, I meant
+5") replaces the sentence before it. Questions, orders and remarks about
+others are never fused. Ask the robot: "where are you?", "where are you
+going?", "how long have you searched?", "did you check behind 4?", "where do
+you think it is?", "what did I tell you?". When a yes/no answer would help,
+the robot asks ("Is the bag near building 7?"): answer yes, no or not sure (or
+say anything else; you may ignore it); /undo takes a fused answer back.
+Commands:
   /run          search until the robot finds the target (or the step limit)
   /step N       move the robot N steps (default 10)
   /undo         drop the last sentence and recompute the belief from the log
@@ -40,13 +43,14 @@ a fused answer back. Commands:
   /ask          let the robot ask its most useful question now
   /map          show the screen again
   /landmarks    the places you can name (buildings and their names)
-  /relations    the relations the robot understands, with the phrases that mean them
+  /relations    the relations the robot understands and the phrases for them
   /reset        start over (robot back at its start, flat belief)
   /help         this text
   /quit         leave (Ctrl-D too); the log keeps everything
+Keys: Tab completes building names, relations and commands anywhere in the
+line; PageUp / PageDown scroll the transcript; Ctrl-C cancels the sentence
+being worked on (nothing fused) or stops the robot, never quits; Ctrl-D quits.
 """
-COMMANDS = ("/run", "/step", "/undo", "/why", "/ask", "/map", "/landmarks", "/relations", "/reset", "/help",
-            "/quit")
 
 
 def clean_line(line: str) -> str:
@@ -91,6 +95,17 @@ class ChatLoop:
             self.con.print(Text(f"[camera feed] no camera sees the {self.s.target}; tinted cones show what "
                                 "the cameras see empty", style="cyan"))
 
+    def belief_brief(self, now: bool = False) -> str:
+        """The belief in a few words, after a line that changed it."""
+        return f"entropy{' now' if now else ''} {self.s.belief.entropy():.2f} bits"
+
+    def robot_line(self, steps: int) -> str:
+        s = self.s
+        x, y = s.robot_xy()
+        mx, my = s.map_estimate()
+        return (f"robot: {steps} steps (step {s.step}), now at ({x:.0f}, {y:.0f}) m; "
+                f"MAP ({mx:.0f}, {my:.0f}) m; {self.belief_brief()}")
+
     def found_message(self) -> str:
         return (f"FOUND: the robot sees the {self.s.target} after {self.s.step} steps and "
                 f"{len(self.s.sentences)} sentence(s)")
@@ -117,10 +132,7 @@ class ChatLoop:
                 if self.stop_requested():
                     self.con.print(f"stopped at step {s.step}")
                     return
-            x, y = s.robot_xy()
-            mx, my = s.map_estimate()
-            self.con.print(f"robot: {s.step - before} steps (step {s.step}), now at ({x:.0f}, {y:.0f}) m; "
-                           f"MAP ({mx:.0f}, {my:.0f}) m; entropy {s.belief.entropy():.2f} bits")
+            self.con.print(self.robot_line(s.step - before))
         if s.found:
             self.con.print(Text(self.found_message(), style="bold green"))
         elif s.step >= STEP_LIMIT:
@@ -165,7 +177,7 @@ class ChatLoop:
             facts = "; ".join([str(o) for o in res.observations]
                               + ([f"{self.s.target} is in no camera's view"] if res.unseen else []))
             self.con.print(Text(f"  understood: {res.reply} to {q.text!r}: fused {facts}", style="green"))
-            self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; entropy now {self.s.belief.entropy():.2f} bits")
+            self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; {self.belief_brief(True)}")
             self.move(self.k)
         else:
             self.con.print(f"  understood: {res.reply} to {q.text!r}: nothing fused")
@@ -198,7 +210,7 @@ class ChatLoop:
             self.con.print(Text(f"  ! {n}", style="yellow"))
         if res.replaces_last:
             self.con.print("  (the correction replaces the previous sentence)")
-        self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; entropy now {self.s.belief.entropy():.2f} bits")
+        self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; {self.belief_brief(True)}")
         self.move(self.k)
 
     def grounding_phase(self, obs) -> str:
@@ -271,7 +283,7 @@ class ChatLoop:
                 self.con.print("nothing to undo: no sentence has been fused")
             else:
                 self.con.print(f"dropped {gone.text!r}; belief recomputed from {len(s.sentences)} sentence(s) "
-                               f"and {s.step} step(s); entropy {s.belief.entropy():.2f} bits")
+                               f"and {s.step} step(s); {self.belief_brief()}")
         elif cmd == "/why":
             sent, L = s.last_likelihood()
             if sent is None:
@@ -312,10 +324,10 @@ class ChatLoop:
 
     def run_interactive(self, history_file=None) -> None:
         from prompt_toolkit import PromptSession
-        from prompt_toolkit.completion import WordCompleter
         from prompt_toolkit.history import FileHistory, InMemoryHistory
 
-        words = list(COMMANDS) + list(RELATIONS) + sorted(self.s.ctx.landmarks) + [self.s.target]
+        from chatsearch.ui.complete import completion_phrases, make_completer
+
         class _SafeHistory(FileHistory):  # an unwritable history file must not end the session
             def store_string(self, string: str) -> None:
                 try:
@@ -324,7 +336,7 @@ class ChatLoop:
                     pass
 
         history = _SafeHistory(str(history_file)) if history_file else InMemoryHistory()
-        ps = PromptSession(history=history, completer=WordCompleter(words, sentence=True, ignore_case=True))
+        ps = PromptSession(history=history, completer=make_completer(completion_phrases(self.s)))
         self.start()
         while True:
             try:

@@ -58,6 +58,12 @@ def heat_colour(v: float) -> str:
 
 
 HEAT_LUT = [heat_colour(k / 255.0) for k in range(256)]  # heat quantised to 256 levels for drawing
+ROAD_LUT = [_tint(c, ROAD_TINT, 0.45) for c in HEAT_LUT]  # a road greys the heat under it
+
+
+@lru_cache(maxsize=65536)
+def _style(fg: str | None, bg: str | None, bold: bool) -> Style:
+    return Style(color=fg, bgcolor=bg, bold=bold)
 
 
 class MapView:
@@ -173,57 +179,96 @@ class MapView:
                 out[s] = ch
         return out
 
-    def __rich_console__(self, console: Console, options: ConsoleOptions) -> RenderResult:
-        cols = options.max_width if self.max_width is None else min(self.max_width, options.max_width)
+    def cells(self, cols: int, colour: bool) -> list[list[tuple[str, str | None, str | None, bool]]]:
+        """The map as character rows of (character, foreground, background, bold); colours are
+        hex strings (None without colour). ``__rich_console__`` and the full-screen console
+        (``ui/console.py``) both draw from it."""
         grid, rows = self.layout(cols)
         cls, idx = self.classes(grid)
         heat = self.sampled_heat(grid)
         labels = self.labels(grid, rows)
         marks = self.mark_cells(grid, rows)
         shade = self.sampled_shade(grid)
-        colour = not console.no_color and console.color_system is not None
         hl = None
         if self.highlight:
             hl = 1 + next(i for i, b in enumerate(self.map.buildings) if b.id == self.highlight)
-        if self.title:
-            yield Text(f"{self.map.name}: {self.map.width:.0f} m x {self.map.height:.0f} m, "
-                       f"{len(self.map.buildings)} buildings, {len(self.map.entrances)} entrances, "
-                       f"{len(self.map.roads)} roads; north is up, 1 column = {grid.cell:.1f} m",
-                       style="bold")
+        cgrid = self._colour_grid(cls, idx, heat, shade, hl) if colour else None
+        out = []
+        H = grid.shape[0]
         for r in range(rows):
-            north, south = grid.shape[0] - 1 - 2 * r, grid.shape[0] - 2 - 2 * r
-            line = Text()
+            north, south = H - 1 - 2 * r, H - 2 - 2 * r
+            line = []
             for c in range(grid.shape[1]):
-                top, bot = int(cls[north, c]), int(cls[south, c])
                 label = labels.get((r, c))
                 mark = marks.get((r, c))
                 if colour:
-                    tcol = self._colour(top, idx[north, c], None if heat is None else heat[north, c], hl)
-                    bcol = self._colour(bot, idx[south, c], None if heat is None else heat[south, c], hl)
-                    if shade is not None:
-                        tcol = _tint(tcol) if shade[north, c] and top != BUILDING else tcol
-                        bcol = _tint(bcol) if shade[south, c] and bot != BUILDING else bcol
+                    tcol, bcol = cgrid[north, c], cgrid[south, c]
                     if mark:
-                        line.append(mark[0], Style(color=mark[1], bgcolor=mark[2] or bcol, bold=True))
+                        line.append((mark[0], mark[1], mark[2] or bcol, True))
                     elif label:
-                        bg = tcol if top == BUILDING else bcol
-                        line.append(label, Style(color="white", bgcolor=bg, bold=True))
+                        line.append((label, "#ffffff", tcol if cls[north, c] == BUILDING else bcol, True))
                     else:
-                        line.append("▀", Style(color=tcol, bgcolor=bcol))
-                elif mark:
-                    line.append(mark[0])
+                        line.append(("▀", tcol, bcol, False))
+                    continue
+                top, bot = int(cls[north, c]), int(cls[south, c])
+                if mark:
+                    ch = mark[0]
                 elif heat is not None:
                     if label or max(top, bot) == BUILDING:
-                        line.append(label or "#")
+                        ch = label or "#"
                     elif ENTRANCE in (top, bot):
-                        line.append("e")
+                        ch = "e"
                     else:
                         v = max(heat[north, c], heat[south, c])
                         k = min(int(v * len(HEAT_GLYPHS)), len(HEAT_GLYPHS) - 1)
                         seen = shade is not None and (shade[north, c] or shade[south, c])
-                        line.append("'" if seen and k <= 1 else HEAT_GLYPHS[k])
+                        ch = "'" if seen and k <= 1 else HEAT_GLYPHS[k]
                 else:
-                    line.append(label or GLYPHS[max(top, bot)])
+                    ch = label or GLYPHS[max(top, bot)]
+                line.append((ch, None, None, False))
+            out.append(line)
+        return out
+
+    def _colour_grid(self, cls, idx, heat, shade, hl) -> np.ndarray:
+        """Each display cell's colour (hex strings, [H, W]), as ``_colour`` and ``_tint`` say."""
+        if heat is not None:
+            k = (heat * 255.0 + 0.5).astype(np.int64)
+            base = np.array(HEAT_LUT, dtype=object)[k]
+            road = np.array(ROAD_LUT, dtype=object)[k]
+            out = np.where(cls == ROAD, road, base)
+            out = np.where(cls == ENTRANCE, HEAT_ENTRANCE_COLOUR, out)
+            out = np.where(cls == BUILDING, OUTLINE_COLOUR, out)
+        else:
+            bcol = np.array(BUILDING_COLOURS, dtype=object)[(np.maximum(idx, 1) - 1) % len(BUILDING_COLOURS)]
+            out = np.full(cls.shape, BG, dtype=object)
+            out = np.where(cls == ROAD, ROAD_COLOUR, out)
+            out = np.where(cls == BUILDING, bcol, out)
+            out = np.where(cls == ENTRANCE, ENTRANCE_COLOUR, out)
+        if hl is not None:
+            out = np.where((cls == BUILDING) & (idx == hl), "#ffffff", out)
+        if shade is not None:
+            tint = shade & (cls != BUILDING)
+            if tint.any():
+                out = out.copy()
+                out[tint] = [_tint(c) for c in out[tint]]
+        return out
+
+    def __rich_console__(self, console: Console, options: ConsoleOptions) -> RenderResult:
+        cols = options.max_width if self.max_width is None else min(self.max_width, options.max_width)
+        colour = not console.no_color and console.color_system is not None
+        if self.title:
+            grid, _ = self.layout(cols)
+            yield Text(f"{self.map.name}: {self.map.width:.0f} m x {self.map.height:.0f} m, "
+                       f"{len(self.map.buildings)} buildings, {len(self.map.entrances)} entrances, "
+                       f"{len(self.map.roads)} roads; north is up, 1 column = {grid.cell:.1f} m",
+                       style="bold")
+        for row in self.cells(cols, colour):
+            line = Text()
+            for ch, fg, bg, bold in row:
+                if fg is None and bg is None:
+                    line.append(ch)
+                else:
+                    line.append(ch, _style(fg, bg, bold))
             yield line
         if self.legend:
             yield from self.legend_lines(console)
@@ -262,23 +307,3 @@ class MapView:
         else:
             legend = Text("legend: # building (number = id)   . road   e entrance")
         return [legend] + ([Text(self.legend_extra)] if self.legend_extra else [])
-
-    @staticmethod
-    def _colour(kind: int, bidx: int, heat: float | None = None, highlight: int | None = None) -> str:
-        if kind == BUILDING and highlight is not None and int(bidx) == highlight:
-            return "#ffffff"
-        if heat is not None and kind == ENTRANCE:
-            return HEAT_ENTRANCE_COLOUR
-        if heat is not None and kind == ROAD:
-            return _tint(HEAT_LUT[int(heat * 255.0 + 0.5)], ROAD_TINT, 0.45)
-        if heat is not None and kind == BUILDING:
-            return OUTLINE_COLOUR
-        if heat is not None:
-            return HEAT_LUT[int(heat * 255.0 + 0.5)]
-        if kind == BUILDING:
-            return BUILDING_COLOURS[(int(bidx) - 1) % len(BUILDING_COLOURS)]
-        if kind == ROAD:
-            return ROAD_COLOUR
-        if kind == ENTRANCE:
-            return ENTRANCE_COLOUR
-        return BG

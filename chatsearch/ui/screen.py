@@ -14,6 +14,8 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
+import numpy as np
+
 from chatsearch.ui.mapview import MapView
 from chatsearch.ui.words import Describer, camera_feed
 
@@ -30,20 +32,58 @@ def _plain(console: Console) -> bool:
     return console.no_color or console.color_system is None or not console.encoding.lower().startswith("utf")
 
 
-def camera_label(k: int, console: Console, sees: bool = False) -> str:
-    """Colour: the camera's number; no colour: ``c``, and ``C12`` for camera 12 seeing the bag."""
+NUMBERED_FROM = 60  # map columns from which every camera shows its number (narrower: only those that see)
+
+
+def camera_label(k: int, console: Console, sees: bool = False, numbered: bool = True) -> str:
+    """Colour: the camera's number (``c`` on a narrow map); no colour: ``c``; ``C12`` (no colour)
+    or ``12`` for camera 12 when it sees the bag."""
     if console.no_color or console.color_system is None:
         return f"C{k}" if sees else "c"
-    return str(k)
+    return str(k) if numbered or sees else "c"
 
 
-def mark_legend(console: Console) -> str:
+def mark_legend(console: Console, numbered: bool = True) -> str:
     if _plain(console):
         return (f"{ROBOT} robot   o planned path   {MAP_EST} most likely cell   c security camera "
                 "(' marks what the cameras see)   C12 camera 12, which sees the bag   "
                 f"{TARGET} the bag, where a camera sees it")
-    return (f"{ROBOT} robot   {PATH} planned path   {MAP_EST} most likely cell   12 camera 12 (cyan number; "
-            f"tinted: what it sees; inverse: it sees the bag)   {TARGET} the bag, where a camera sees it")
+    cams = "12 camera 12" if numbered else "c camera"
+    return (f"{ROBOT} robot   {PATH} planned path   {MAP_EST} most likely cell   {cams} (cyan; tinted: what "
+            f"it sees; inverse: a camera that sees the bag)   {TARGET} the bag, where a camera sees it")
+
+
+def compact_legend(console: Console, numbered: bool = True) -> list[Text]:
+    """The console's legend: every colour and mark of the map, in few lines."""
+    from rich.style import Style
+
+    from chatsearch.ui.mapview import (HEAT_ENTRANCE_COLOUR, HEAT_GLYPHS, OUTLINE_COLOUR, ROAD_TINT, _tint,
+                                       heat_colour)
+
+    if _plain(console):
+        return [Text(f"legend: '{HEAT_GLYPHS}' belief low..high  # building (number = id)  e entrance  "
+                     "' camera view"),
+                Text(f"{ROBOT} robot  o path  {MAP_EST} most likely  c camera  C12 camera 12 sees the bag  "
+                     f"{TARGET} bag")]
+    t = Text("legend: ")
+    for v in np.linspace(0, 1, 8):
+        t.append(" ", Style(bgcolor=heat_colour(v)))
+    t.append(" belief low..high (flat: dark)  ")
+    t.append("  ", Style(bgcolor=OUTLINE_COLOUR)).append(" building (id)  ")
+    t.append("  ", Style(bgcolor=HEAT_ENTRANCE_COLOUR)).append(" entrance  ")
+    t.append(" ", Style(bgcolor=_tint(heat_colour(0.0), ROAD_TINT, 0.45)))
+    t.append(" ", Style(bgcolor=_tint(heat_colour(1.0), ROAD_TINT, 0.45))).append(" road  ")
+    t.append(" ", Style(bgcolor=_tint(heat_colour(0.0))))
+    t.append(" ", Style(bgcolor=_tint(heat_colour(1.0)))).append(" camera view")
+    m = Text()
+    m.append(ROBOT, Style(color=ROBOT_STYLE[0], bgcolor=ROBOT_STYLE[1], bold=True)).append(" robot  ")
+    m.append(PATH, Style(color=PATH_COLOUR, bold=True)).append(" path  ")
+    m.append(MAP_EST, Style(color=MAP_EST_STYLE[0], bgcolor=MAP_EST_STYLE[1], bold=True)).append(" most likely  ")
+    m.append("12" if numbered else "c", Style(color=CAMERA_COLOUR, bgcolor="#000000", bold=True))
+    m.append(" camera" + (" 12" if numbered else "") + "  ")
+    m.append("12", Style(color="#000000", bgcolor=CAMERA_COLOUR, bold=True)).append(" sees the bag  ")
+    m.append(TARGET, Style(color=TARGET_STYLE[0], bgcolor=TARGET_STYLE[1], bold=True)).append(" the bag")
+    return [t, m]
 
 
 def belief_floor(s) -> float:
@@ -68,8 +108,9 @@ class SearchScreen:
         marks = []
         seeing = s.cameras_seeing_target()
         plain = _plain(console)
+        numbered = min(width, int(2 * max_rows * w.map.width / w.map.height) if max_rows else width) >= NUMBERED_FROM
         for k, cam in enumerate(s.scenario.cameras, 1):
-            text = camera_label(k, console, k in seeing)
+            text = camera_label(k, console, k in seeing, numbered)
             if k in seeing:
                 marks.append((cam.x, cam.y, text, "#000000", CAMERA_COLOUR))
             else:
@@ -92,7 +133,7 @@ class SearchScreen:
         label = ("belief, low to high (flat: dark)" if self.heat is None else "likelihood 0 .. 1")
         return MapView(w.map, max_width=width, title=False, heat=heat, heat_grid=g,
                        heat_max=None if self.heat is None else 1.0, marks=marks, shade=shade,
-                       legend_extra=mark_legend(console), caption=self.caption, max_rows=max_rows,
+                       legend_extra=mark_legend(console, numbered), caption=self.caption, max_rows=max_rows,
                        legend=legend, heat_floor=belief_floor(s) if self.heat is None else 0.0, heat_label=label)
 
     def flat(self) -> bool:
@@ -105,12 +146,15 @@ class SearchScreen:
         d = self.describer or Describer(s.world)
         return d.belief(s.belief.posterior, s.places())
 
-    def panel_lines(self) -> list[Text]:
-        """What the session knows, most important first."""
+    def panel_lines(self, compact: bool = False) -> list[Text]:
+        """What the session knows, most important first (``compact``: fewer lines, for the console)."""
         s = self.s
         out = [Text.assemble(("map ", "bold"), s.world.map.name, ("  step ", "bold"), f"{s.step}",
                              ("  FOUND" if s.found else "", "bold green"))]
-        out.append(Text.assemble(("sentences ", "bold"), f"{len(s.sentences)} fused of {s.said} typed"))
+        if compact:
+            out[0].append_text(Text.assemble(("  sentences ", "bold"), f"{len(s.sentences)} fused of {s.said} typed"))
+        else:
+            out.append(Text.assemble(("sentences ", "bold"), f"{len(s.sentences)} fused of {s.said} typed"))
         for k, line in enumerate(self.belief_words()):
             out.append(Text(line, style="bold yellow" if k == 0 else ""))
         if s.last is not None:

@@ -1,0 +1,45 @@
+"""Completion of the chat's input line: commands, relations (and the phrases that mean them),
+building ids and names and the target, for the words before the cursor anywhere in the line."""
+
+from __future__ import annotations
+
+import re
+
+from chatsearch.vocab import RELATIONS, SYNONYMS
+
+COMMANDS = ("/run", "/step", "/undo", "/why", "/ask", "/map", "/landmarks", "/relations", "/reset", "/help",
+            "/quit")
+
+
+def completion_phrases(session) -> list[str]:
+    """Everything worth completing in ``session``, in natural order ("building 2" before "building 10")."""
+    ctx = session.ctx
+    names = set(ctx.landmarks) | set(getattr(ctx, "aliases", {}) or {})
+
+    def natural(p: str):
+        return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.lower())]
+
+    return sorted(set(COMMANDS) | set(RELATIONS) | set(SYNONYMS) | names | {session.target}, key=natural)
+
+
+def make_completer(phrases):
+    """A completer of ``phrases`` (names of several words too) for the words before the cursor,
+    anywhere in the line."""
+    from prompt_toolkit.completion import Completer, Completion
+
+    class PhraseCompleter(Completer):
+        def get_completions(self, document, complete_event):
+            words = document.text_before_cursor.split(" ")
+            seen = set()
+            for n in range(min(4, len(words)), 0, -1):
+                frag = " ".join(words[-n:])
+                if not frag.strip() or frag.startswith(" "):
+                    continue
+                low = frag.lower()
+                for p in phrases:
+                    pl = p.lower()
+                    if pl.startswith(low) and pl != low and p not in seen:
+                        seen.add(p)
+                        yield Completion(p, start_position=-len(frag))
+
+    return PhraseCompleter()
