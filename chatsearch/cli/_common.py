@@ -75,16 +75,22 @@ def data_args(sp) -> None:
                          "with the literature-default parameters")
     sp.add_argument("--procedural-only", action="store_true",
                     help="stages 1-2 on procedural towns only, not also on the crowd's training regions")
+    sp.add_argument("--crowd-model", choices=["a", "b"], default="a",
+                    help="which SIMULATED crowd judges the regions: a (the expert's families with twists; "
+                         "default) or b (other forms from the spatial-language literature, chatsearch.lab.crowd_b)")
 
 
 def data_config(args):
     from chatsearch.lab.data import DataConfig
 
     teacher = getattr(args, "stage2_teacher", "fitted")
+    crowd = getattr(args, "crowd_model", "a")
     if getattr(args, "small", False):  # a quick, tiny configuration (tests, smoke runs): procedural maps only
         return DataConfig(stage1_maps=6, stage2_maps=6, points_per_relation=8, crowd_train_per_relation=105,
-                          crowd_test_per_relation=140, stage2_teacher=teacher, train_regions_in_synthetic=False)
-    return DataConfig(stage2_teacher=teacher, train_regions_in_synthetic=not getattr(args, "procedural_only", False))
+                          crowd_test_per_relation=140, stage2_teacher=teacher, train_regions_in_synthetic=False,
+                          crowd_model=crowd)
+    return DataConfig(stage2_teacher=teacher, train_regions_in_synthetic=not getattr(args, "procedural_only", False),
+                      crowd_model=crowd)
 
 
 def build_data(args):

@@ -22,8 +22,9 @@ def _data(args) -> int:
     print(f"  stage 1 (hard expert labels): {len(s1)} points on {where(s1)}")
     teacher = "expert fitted on the training crowd" if meta.get("stage2_teacher") else "literature-default expert"
     print(f"  stage 2 (soft labels, {int(s2.n.max())} draws each from the {teacher}): {len(s2)} points on {where(s2)}")
-    print(f"  stage 3 (SIMULATED crowd, {len(meta['train_regions'])} regions): {len(tr)} judgements")
-    print(f"  test    (SIMULATED crowd, {len(meta['test_regions'])} held-out regions): {len(te)} judgements")
+    crowd = "SIMULATED crowd" + (" B" if meta.get("crowd_model") == "b" else "")
+    print(f"  stage 3 ({crowd}, {len(meta['train_regions'])} regions): {len(tr)} judgements")
+    print(f"  test    ({crowd}, {len(meta['test_regions'])} held-out regions): {len(te)} judgements")
     return 0
 
 
@@ -44,17 +45,18 @@ def _evaluate(args) -> int:
         ev = evaluate(models, crowd, missing, progress=prog)
         ref = None
         if args.reference and not args.crowd:  # the simulator's own semantics: the floor on this data
-            from chatsearch.lab.crowd import CrowdOracle, population
+            from chatsearch.lab.data import crowd_oracle
             cfg = data_config(args)
 
             def oracle_bar(stage: str, done: int, total: int) -> None:
                 if stage != "evaluate":  # its own bar only; "evaluate" counts the table's models
                     prog(stage, done, total)
 
-            ref = evaluate({"crowd-oracle": CrowdOracle(population(cfg.annotators, seed=cfg.seed))}, crowd,
-                           progress=oracle_bar)
+            oracle = crowd_oracle(cfg.crowd_model, cfg.annotators, seed=cfg.seed)
+            ref = evaluate({oracle.name: oracle}, crowd, progress=oracle_bar)
     summary = ev.summary()
-    summary["crowd"] = str(crowd_file) if args.crowd else "simulated crowd, 14 held-out regions"
+    summary["crowd"] = (str(crowd_file) if args.crowd else
+                        f"simulated crowd{' B' if data_config(args).crowd_model == 'b' else ''}, 14 held-out regions")
     summary["views"] = {k: len(g.views) for k, g in models.items() if hasattr(g, "views")}
     if ref is not None:
         summary["reference"] = ref.summary()["models"]

@@ -178,13 +178,41 @@ def load_crowd_csv(path: str | Path, maps: Callable[[str], Map] = load_region) -
                        for c in CSV_COLUMNS))
 
 
+CROWD_MODELS = ("a", "b")
+
+
+def crowd_population(crowd_model: str = "a", n: int = 56, seed: int = 0) -> list:
+    """The simulated annotators of crowd ``crowd_model``: "a" (``chatsearch.lab.crowd``, around
+    the expert's field families) or "b" (``chatsearch.lab.crowd_b``, other forms from the
+    spatial-language literature). Both SIMULATED, not human data."""
+    if crowd_model == "a":
+        return population(n, seed=seed)
+    if crowd_model == "b":
+        from chatsearch.lab.crowd_b import population as population_b
+
+        return population_b(n, seed=seed)
+    raise ValueError(f"crowd_model must be one of {', '.join(CROWD_MODELS)}, not {crowd_model!r}")
+
+
+def crowd_oracle(crowd_model: str = "a", n: int = 56, seed: int = 0):
+    """The floor on crowd ``crowd_model``'s data: its population's mean probability."""
+    if crowd_model == "b":
+        from chatsearch.lab.crowd_b import CrowdBOracle
+
+        return CrowdBOracle(crowd_population("b", n, seed))
+    from chatsearch.lab.crowd import CrowdOracle
+
+    return CrowdOracle(crowd_population(crowd_model, n, seed))
+
+
 def simulate_crowd(regions: list[str], per_relation: int, workers_per_location: int = 3,
                    annotators: list[Annotator] | None = None, seed: int = 0,
-                   progress: Progress | None = None, stage: str = "crowd") -> CrowdData:
+                   progress: Progress | None = None, stage: str = "crowd", crowd_model: str = "a") -> CrowdData:
     """Simulated judgements: for each relation ``per_relation`` locations spread evenly over
-    ``regions``, each judged by ``workers_per_location`` distinct simulated annotators."""
+    ``regions``, each judged by ``workers_per_location`` distinct simulated annotators
+    (``annotators``, default crowd ``crowd_model``'s population for ``seed``)."""
     rng = np.random.default_rng(seed)
-    pool = annotators or population(seed=seed)
+    pool = annotators or crowd_population(crowd_model, seed=seed)
     parts: list[CrowdData] = []
     counts = np.diff(np.linspace(0, per_relation, len(regions) + 1).round().astype(int))
     for k, (region, n_loc) in enumerate(zip(regions, counts)):
@@ -358,9 +386,15 @@ class DataConfig:
     #: (the real maps stage 3 fine-tunes on; never a test region), placed before the procedural
     #: towns so that the last 10 % of maps, the stages' validation, stay procedural
     train_regions_in_synthetic: bool = True
+    #: which SIMULATED crowd judges the real regions (stage 3, the test set, the fitted teacher):
+    #: "a" (chatsearch.lab.crowd, the expert's families with twists) or "b" (chatsearch.lab.crowd_b,
+    #: other forms from the spatial-language literature)
+    crowd_model: str = "a"
 
     def digest(self) -> str:
         d = dict(self.__dict__)
+        if d["crowd_model"] == "a":  # the digests of data built before the option
+            del d["crowd_model"]
         if not d["train_regions_in_synthetic"]:  # the digests of data built before the option existed
             del d["train_regions_in_synthetic"]
         if d["stage2_teacher"] == "default":
@@ -390,12 +424,14 @@ def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: 
     """Build (or reuse from the cache) every stage's data; returns where it lies."""
     if cfg.stage2_teacher not in ("default", "fitted"):
         raise ValueError(f"stage2_teacher must be 'default' or 'fitted', not {cfg.stage2_teacher!r}")
+    if cfg.crowd_model not in CROWD_MODELS:
+        raise ValueError(f"crowd_model must be one of {', '.join(CROWD_MODELS)}, not {cfg.crowd_model!r}")
     out = DataPaths(Path(root) if root else cache_dir() / f"data-{cfg.digest()}")
     if out.meta.exists() and not force:
         return out
     out.root.mkdir(parents=True, exist_ok=True)
     train, test = crowd_split(cfg.seed)
-    pool = population(cfg.annotators, seed=cfg.seed)
+    pool = crowd_population(cfg.crowd_model, cfg.annotators, seed=cfg.seed)
     real = list(train) if cfg.train_regions_in_synthetic else []
     s1 = synthetic_stage(1, real + list(range(0, cfg.stage1_maps)), cfg.points_per_relation, seed=cfg.seed, progress=progress,
                          landmarks_per_map=cfg.landmarks_per_map)
@@ -418,5 +454,7 @@ def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: 
                                     "train_regions": train, "test_regions": test,
                                     "stage2_teacher": None if teacher is None else
                                     {r: [round(float(v), 6) for v in p] for r, p in teacher.items()},
-                                    "note": "simulated crowd: not human data"}, indent=1) + "\n")
+                                    "crowd_model": cfg.crowd_model,
+                                    "note": "simulated crowd" + (" B (literature forms)" if cfg.crowd_model == "b" else "")
+                                            + ": not human data"}, indent=1) + "\n")
     return out
