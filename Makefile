@@ -39,9 +39,9 @@ run: install
 test: install
 	$(BIN)/python -m pytest -q
 
-# the fast tier: no LLM, no torch model, no Ray, nothing slow (under a minute)
+# the fast tier: no LLM, no torch model, no Ray, nothing slow; two workers (under a minute on 2 cores)
 test-fast: install
-	$(BIN)/python -m pytest -q -m "not slow and not llm and not torch and not ray"
+	$(BIN)/python -m pytest -q -n 2 -m "not slow and not llm and not torch and not ray"
 
 bench: install
 	$(BIN)/python benchmarks/bench_world.py
