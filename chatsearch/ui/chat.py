@@ -324,18 +324,10 @@ class ChatLoop:
 
     def run_interactive(self, history_file=None) -> None:
         from prompt_toolkit import PromptSession
-        from prompt_toolkit.history import FileHistory, InMemoryHistory
 
-        from chatsearch.ui.complete import completion_phrases, make_completer
+        from chatsearch.ui.complete import completion_phrases, line_history, make_completer
 
-        class _SafeHistory(FileHistory):  # an unwritable history file must not end the session
-            def store_string(self, string: str) -> None:
-                try:
-                    super().store_string(string)
-                except OSError:
-                    pass
-
-        history = _SafeHistory(str(history_file)) if history_file else InMemoryHistory()
+        history = line_history(history_file)
         ps = PromptSession(history=history, completer=make_completer(completion_phrases(self.s)))
         self.start()
         while True:

@@ -43,3 +43,18 @@ def make_completer(phrases):
                         yield Completion(p, start_position=-len(frag))
 
     return PhraseCompleter()
+
+
+def line_history(path=None):
+    """The input line's history: kept in ``path`` (an unwritable file never ends the session:
+    what cannot be stored is dropped), or in memory when ``path`` is None."""
+    from prompt_toolkit.history import FileHistory, InMemoryHistory
+
+    class _SafeHistory(FileHistory):
+        def store_string(self, string: str) -> None:
+            try:
+                super().store_string(string)
+            except OSError:
+                pass
+
+    return _SafeHistory(str(path)) if path else InMemoryHistory()

@@ -40,7 +40,7 @@ from rich.text import Text
 
 from chatsearch.errors import ChatsearchError
 from chatsearch.ui.chat import ChatLoop, clean_line
-from chatsearch.ui.complete import completion_phrases, make_completer
+from chatsearch.ui.complete import completion_phrases, line_history, make_completer
 from chatsearch.ui.screen import NUMBERED_FROM, SearchScreen, compact_legend
 
 TRANSCRIPT_ITEMS = 1000  # the transcript keeps this many printed items (the log keeps everything)
@@ -723,7 +723,6 @@ class OperatorConsole:
     def build(self):
         from prompt_toolkit.application import Application
         from prompt_toolkit.buffer import Buffer
-        from prompt_toolkit.history import FileHistory, InMemoryHistory
         from prompt_toolkit.key_binding import KeyBindings
         from prompt_toolkit.layout import FloatContainer, Float, HSplit, Layout, VSplit, Window
         from prompt_toolkit.layout.controls import BufferControl, FormattedTextControl
@@ -732,14 +731,7 @@ class OperatorConsole:
         from prompt_toolkit.layout.processors import BeforeInput
         from prompt_toolkit.output.color_depth import ColorDepth
 
-        class _SafeHistory(FileHistory):  # an unwritable history file must not end the session
-            def store_string(self, string: str) -> None:
-                try:
-                    super().store_string(string)
-                except OSError:
-                    pass
-
-        history = _SafeHistory(str(self.history_file)) if self.history_file else InMemoryHistory()
+        history = line_history(self.history_file)
 
         def accept(buf) -> bool:
             self.submit(buf.text)
