@@ -18,7 +18,6 @@
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import os
 import select
 import statistics
@@ -30,15 +29,10 @@ import time
 
 import numpy as np
 
+from _load import busy  # benchmarks/_load.py
+
 PHRASES = ("the bag is near {b}", "the bag's not in front of {b}", "there is a bag behind {b}",
            "the bag was left next to {b}", "i don't see the bag across from {b}", "it's north of {b}")
-
-
-def _burn(stop) -> None:  # one busy core
-    x = 0
-    while not stop.is_set():
-        for _ in range(100_000):
-            x = (x * 1103515245 + 12345) & 0xFFFFFFFF
 
 
 def fmt(v) -> str:
@@ -234,12 +228,8 @@ def main() -> None:
           + ", ".join(f"{x:.2f} s" for x in t))
 
     for loaded in (False, True):
-        stop = mp.Event()
-        procs = [mp.Process(target=_burn, args=(stop,), daemon=True) for _ in range(args.load if loaded else 0)]
-        for p in procs:
-            p.start()
         label = f"{args.load} busy processes started by the benchmark" if loaded else "idle cores"
-        try:
+        with busy(args.load if loaded else 0):
             d = Driver(args)  # a fresh session and grounder: the first sentences about landmarks are first
             d.wait(lambda: d.has("parser"))
             tp = next(t for e, t, _ in d.events if e == "parser")
@@ -251,10 +241,6 @@ def main() -> None:
             print()
             sentences(d, args.sentences, np.random.default_rng(0), label)
             d.close()
-        finally:
-            stop.set()
-            for p in procs:
-                p.join()
 
 
 if __name__ == "__main__":

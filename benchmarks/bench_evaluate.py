@@ -16,38 +16,13 @@ builds it, a few minutes the first time).
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import os
 import statistics
 import time
 
+from _load import busy  # benchmarks/_load.py
+
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-
-
-def _burn(stop) -> None:  # one busy core
-    x = 0
-    while not stop.is_set():
-        for _ in range(100_000):
-            x = (x * 1103515245 + 12345) & 0xFFFFFFFF
-
-
-class Load:
-    """``n`` busy-looping processes for the length of a ``with`` block."""
-
-    def __init__(self, n: int):
-        self.n = n
-
-    def __enter__(self):
-        self.stop = mp.Event()
-        self.procs = [mp.Process(target=_burn, args=(self.stop,), daemon=True) for _ in range(self.n)]
-        for p in self.procs:
-            p.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.stop.set()
-        for p in self.procs:
-            p.join()
 
 
 def table_one(crowd) -> dict[str, tuple[float, float]]:
@@ -139,7 +114,7 @@ def main() -> None:
         for loaded in (False, True):
             where = f"under load ({args.load} busy processes)" if loaded else "idle cores"
             print(f"  {where} (load average before: {os.getloadavg()[0]:.1f})")
-            with Load(args.load if loaded else 0):
+            with busy(args.load if loaded else 0):
                 if clgn:
                     f = first_calls(args.landmarks)
                     print(f"    C-LGN first call per landmark: mean {statistics.mean(f):.2f} s, "

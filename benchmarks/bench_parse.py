@@ -11,19 +11,14 @@ environment says otherwise): spinning threads fight a busy machine for its cores
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import os
 import statistics
 import time
 
+from _load import busy  # benchmarks/_load.py
+
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-
-def _burn(stop) -> None:  # one busy core
-    x = 0
-    while not stop.is_set():
-        for _ in range(100_000):
-            x = (x * 1103515245 + 12345) & 0xFFFFFFFF
 
 
 def _measure(parser, records) -> list[float]:
@@ -60,16 +55,8 @@ def main() -> None:
         first = time.perf_counter() - t
         print(f"threads {th}: load {load * 1e3:.0f} ms, first sentence {first * 1e3:.0f} ms")
         for loaded in (False, True):
-            stop = mp.Event()
-            procs = [mp.Process(target=_burn, args=(stop,), daemon=True) for _ in range(args.load if loaded else 0)]
-            for p in procs:
-                p.start()
-            try:
+            with busy(args.load if loaded else 0):
                 lat = _measure(parser, records)
-            finally:
-                stop.set()
-                for p in procs:
-                    p.join()
             print(f"  {'under load (' + str(args.load) + ' busy processes)' if loaded else 'idle cores':32s} "
                   f"median {statistics.median(lat):.0f} ms, p95 {lat[int(0.95 * (len(lat) - 1))]:.0f} ms, "
                   f"max {lat[-1]:.0f} ms")
