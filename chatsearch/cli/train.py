@@ -68,7 +68,7 @@ def _train(args) -> int:
         print(f"fitted expert parameters ({len(crowd)} judgements, {wall:.0f} s) -> {dest}")
         _install(args, dest)
         return 0
-    made = _train_lgn(args, paths, out, init)
+    made = _train_lgn(args, paths, out, init, crowd)
     if crowd_test is not None:
         _score(args, made, crowd_test)
     return _install(args, made)
@@ -141,7 +141,7 @@ def _train_parser(args) -> int:
     return 0
 
 
-def _train_lgn(args, paths, out, init):
+def _train_lgn(args, paths, out, init, crowd=None):
     from pathlib import Path
 
     import torch
@@ -178,7 +178,7 @@ def _train_lgn(args, paths, out, init):
     with Progress(TextColumn("{task.description:<24}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TextColumn("{task.fields[info]}"), console=con) as prog:
         task = None
-        for ev in train(paths, tcfg, init_state=init):
+        for ev in train(paths, tcfg, init_state=init, crowd=crowd):  # --crowd: the file read once, above
             if ev["event"] == "stage":
                 con.print(f"stage {ev['stage']}: {ev['train_images']} training images, {ev['val_images']} validation")
             elif ev["event"] == "batch":

@@ -20,7 +20,7 @@ import torch
 
 from chatsearch.errors import ChatsearchError
 from chatsearch.ground.dihedral import dihedral_map, dihedral_relation, dihedral_relation_index, dihedral_window
-from chatsearch.lab.data import DataPaths, PointSet, load_crowd_csv, resolve_map
+from chatsearch.lab.data import CrowdData, DataPaths, PointSet, load_crowd_csv, resolve_map
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
 from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
 from chatsearch.vocab import RELATIONS
@@ -142,8 +142,10 @@ class TrainConfig:
         return d
 
 
-def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig):
-    """(training images or a per-epoch image factory, validation images) for one stage."""
+def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig, crowd: CrowdData | None = None):
+    """(training images or a per-epoch image factory, validation images) for one stage; stage 3
+    uses ``crowd`` when given (``tcfg.crowd`` already read), else reads ``tcfg.crowd`` or the
+    simulated training crowd."""
     rng = np.random.default_rng([tcfg.seed, stage])
     if stage in (1, 2):
         ps = PointSet.load(paths.stage1 if stage == 1 else paths.stage2)
@@ -154,7 +156,7 @@ def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig)
         if tcfg.max_images:
             train, val = train[:tcfg.max_images], val[:max(2, tcfg.max_images // 4)]
         return (lambda epoch: train), val
-    crowd = load_crowd_csv(tcfg.crowd or paths.crowd_train)
+    crowd = crowd if crowd is not None else load_crowd_csv(tcfg.crowd or paths.crowd_train)
     ps = PointSet.from_crowd(crowd)
     regions = list(ps.maps)
     if len(regions) < 2:
@@ -170,7 +172,7 @@ def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig)
 
 
 def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
-          init_state: dict | None = None) -> Iterator[dict]:
+          init_state: dict | None = None, crowd: CrowdData | None = None) -> Iterator[dict]:
     """Train through ``tcfg.stages``; yields events:
 
     ``{"event": "stage", "stage", "train_images", "val_images"}``,
@@ -191,7 +193,7 @@ def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
     t0 = time.perf_counter()
     for stage in tcfg.stages:
         sc = tcfg.stage[stage]
-        get_train, val = stage_data(stage, paths, lcfg, tcfg)
+        get_train, val = stage_data(stage, paths, lcfg, tcfg, crowd)
         first = get_train(0)
         yield {"event": "stage", "stage": stage, "train_images": len(first), "val_images": len(val)}
         opt = torch.optim.Adam(net.parameters(), lr=sc.lr)

@@ -163,8 +163,9 @@ class TunedParser:
     ``adapter=None`` uses the shipped adapter; ``adapter=False`` runs the base model alone under
     the same grammar (the "untuned" row of the ablation). ``grammar_first`` (the default) decodes
     without the grammar and checks the answer against it, decoding under it only when the answer
-    does not fit: the same answers, at about half the cost per token. ``n_threads`` are llama.cpp's threads:
-    one by default, which measured faster than two on idle cores (benchmarks/bench_parse.py).
+    does not fit: the same answers, faster (docs/performance.md). ``n_threads`` are llama.cpp's
+    threads: one by default, which measured faster than two on idle cores
+    (benchmarks/bench_parse.py).
     """
 
     name = "llm"
