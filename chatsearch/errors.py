@@ -38,3 +38,7 @@ class UnknownLandmark(ChatsearchError):
         self.name, self.closest = name, closest
         hint = f" Closest on this map: {', '.join(closest)}." if closest else ""
         super().__init__(f"no landmark {name!r} on this map.{hint}")
+
+
+class Interrupted(ChatsearchError):
+    """Work in the background (a grounder's ``learn``) stopped because its caller asked it to."""

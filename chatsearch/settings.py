@@ -17,6 +17,7 @@ RULES = {
     "cameras": (lambda v: v >= 0, "give 0 or more cameras"),
     "tpr": (lambda v: 0.0 < v < 1.0, "a detector rate lies strictly between 0 and 1"),
     "tnr": (lambda v: 0.0 < v < 1.0, "a detector rate lies strictly between 0 and 1"),
+    "threads": (lambda v: v is None or 1 <= v <= 64, "give 1 to 64 threads"),
 }
 
 

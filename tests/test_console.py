@@ -135,6 +135,47 @@ def test_the_stand_in_is_replaced_and_the_belief_grounded_again(logged):
     np.testing.assert_allclose(again.belief.posterior, s.belief.posterior, rtol=1e-9, atol=1e-15)
 
 
+class AheadGrounder(HalfGrounder):
+    """A fake learned grounder that keeps whole landmarks (``learn``) in a cache of ``cap``; the
+    first landmark grounded ahead of need waits until a line interrupts it."""
+
+    def __init__(self, cap: int):
+        super().__init__()
+        self.cap, self.learned, self.stopped = cap, [], []
+        self.hold = threading.Event()
+
+    def capacity(self, grid) -> int:
+        return self.cap
+
+    def learn(self, m, grid, landmark, should_stop=None):
+        from chatsearch.errors import Interrupted
+
+        if len(self.learned) == 1 and not self.stopped:  # the first one ahead of need: until a line comes
+            while not should_stop():
+                time.sleep(0.01)
+            self.stopped.append(landmark)
+            raise Interrupted(f"grounding {landmark} was interrupted")
+        self.learned.append(landmark)
+
+
+def test_the_learned_grounder_grounds_landmarks_ahead_of_need_and_gives_way_to_lines(logged):
+    ahead = AheadGrounder(cap=6)  # the stand-in trusts 5, and grounds ahead while it holds under 4
+    s, con, log = logged(RuleParser(), StandIn("half", ExpertGrounder.load()), load_grounder=lambda: ahead)
+    assert wait_for(lambda: ahead.stopped == [] and con.background and "ahead of need" in con.background)
+    ids = [b.id for b in s.world.map.buildings]
+    con.submit(f"the bag is near {ids[0]}")  # the landmark it warmed up on at load: the learned one's
+    assert wait_for(lambda: len(s.sentences) == 1 and con.busy is None)
+    assert ahead.stopped == [ids[1]]  # the line interrupted the landmark in progress ...
+    assert wait_for(lambda: "has grounded 4 of the" in transcript(con))  # ... which was done after it
+    assert ahead.learned == ids[:4] and list(s.grounder.known) == ids[:4]
+    assert "the expert's likelihood" not in transcript(con) and not s.grounder.pending
+    con.submit(f"the bag is not behind {ids[2]}")  # held: the learned grounder answers at once
+    assert wait_for(lambda: len(s.sentences) == 2 and con.busy is None)
+    assert "the expert's likelihood" not in transcript(con)
+    con.quit(now=False)
+    assert wait_for(lambda: not con.worker.is_alive())
+
+
 @pytest.mark.parametrize("cols,rows", [(80, 24), (160, 50)])
 def test_the_screen_fits_the_terminal(logged, cols, rows, monkeypatch):
     s, con, _ = logged(RuleParser(), ExpertGrounder.load())

@@ -5,13 +5,14 @@ import numpy as np
 import pytest
 import torch
 
+from chatsearch.cache import MapLRU
 from chatsearch.ground.base import GrounderUnavailable, get_grounder
 from chatsearch.lab.data import DataConfig, build_data
 from chatsearch.ground.fplgn import LGNGrounder, MapTooSmall, load_weights, save_weights
 from chatsearch.ground.lgn import LGNConfig, build_lgn
 from chatsearch.lab.train import StageConfig, TrainConfig, train
 from chatsearch.ground.window import landmark_window, to_window_px
-from chatsearch.vocab import Observation
+from chatsearch.vocab import RELATIONS, Observation
 from chatsearch.world.ascii import parse_ascii_map
 from chatsearch.world.regions import load_map
 from chatsearch.world.types import Grid
@@ -115,6 +116,25 @@ def test_grounder_grid_equals_points_and_is_cached():
     assert len(g._grid_cache) == 1  # the full-grid head input, cached by the grounder (not on the map)
     p2 = g.likelihood(Observation("bag", "far from", "building 3"), m, grid)
     assert not np.allclose(p, p2)
+
+
+def test_grounder_learns_a_landmark_for_every_relation_within_its_budget():
+    torch.manual_seed(0)
+    g = LGNGrounder(build_lgn(TINY).eval())
+    g._lik_cache = MapLRU(1 << 20, max_bytes=2 * len(RELATIONS) * 4 * 40 * 40)  # room for two landmarks
+    m = load_map()
+    grid = Grid.for_map(m, 5.0)
+    assert grid.shape == (40, 40) and not g.holds(m, grid, "building 3")
+    g.learn(m, grid, "building 3")
+    assert g.holds(m, grid, "building 3") and len(g._lik_cache) == len(RELATIONS)
+    for r in ("behind", "far from"):  # what it keeps is what it computes
+        kept = g.likelihood(Observation("bag", r, "building 3"), m, grid)
+        fresh = g._head(g._grid_pre(m, "building 3", grid), r).reshape(grid.shape)
+        np.testing.assert_allclose(kept, fresh, atol=1e-6)
+    g.learn(m, grid, "building 4")
+    g.learn(m, grid, "building 5")  # the least recently used landmark goes
+    assert g.holds(m, grid, "building 5") and g.holds(m, grid, "building 4") and not g.holds(m, grid, "building 3")
+    assert g._lik_cache.nbytes <= g._lik_cache.max_bytes
 
 
 def test_window_is_landmark_centred():

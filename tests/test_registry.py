@@ -97,6 +97,25 @@ def test_map_lru_is_bounded_and_keyed_by_the_map_object():
         MapLRU(0)
 
 
+def test_map_lru_keeps_to_its_byte_budget():
+    import numpy as np
+
+    class M:
+        pass
+
+    m = M()
+    c = MapLRU(100, max_bytes=3 * 800)  # three arrays of 100 float64
+    for k in range(5):
+        c.get(m, k, lambda: np.zeros(100))
+    assert len(c) == 3 and c.nbytes == 2400 and (m, 1) not in c and (m, 4) in c
+    c.put(m, 4, np.zeros(10))  # replacing an entry counts only the new value
+    assert c.nbytes == 2 * 800 + 80
+    c.put(m, "big", np.zeros(1000))  # larger than the budget alone: kept, everything older goes
+    assert len(c) == 1 and (m, "big") in c
+    c.clear()
+    assert len(c) == 0 and c.nbytes == 0
+
+
 def test_expert_cache_is_bounded(two_blocks):
     from chatsearch.ground.expert import ExpertGrounder
     from chatsearch.vocab import Observation

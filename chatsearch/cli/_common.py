@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -104,16 +105,25 @@ def build_data(args):
 def check_session_args(args) -> None:
     from chatsearch.settings import check
 
-    check(**{k: getattr(args, k) for k in ("seed", "steps", "epsilon", "interval", "max_steps") if hasattr(args, k)})
+    check(**{k: getattr(args, k) for k in ("seed", "steps", "epsilon", "interval", "max_steps", "threads") if hasattr(args, k)})
 
 
 def make_parser(args):
     """The session's parser from --parser/--llm, with a note when it fell back."""
     from chatsearch.agent.parts import make_parser as _make
 
-    parser, why = _make(args.parser, args.llm)
+    threads = getattr(args, "threads", None)
+    parser, why = _make(args.parser, args.llm, **({"n_threads": threads} if threads else {}))
     note(why)
     return parser
+
+
+def torch_threads(args) -> None:
+    """Give torch ``--threads`` (the chat's), else one thread unless ``OMP_NUM_THREADS`` says
+    otherwise: one core for the grounder, one for the parser and the screen."""
+    threads = getattr(args, "threads", None) or (None if os.environ.get("OMP_NUM_THREADS") else 1)
+    if threads and "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(threads)
 
 
 def session_parts(args, grounder: str | None = None):
@@ -122,4 +132,6 @@ def session_parts(args, grounder: str | None = None):
     parser = make_parser(args)
     g, why = make_grounder(args.grounder or grounder)
     note(why)
+    if getattr(args, "threads", None):
+        torch_threads(args)
     return parser, g

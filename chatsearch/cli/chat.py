@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import sys
 
-from chatsearch.cli._common import check_session_args, session_args, session_parts
+from chatsearch.cli._common import check_session_args, session_args, session_parts, torch_threads
 from chatsearch.errors import ChatsearchError
 
 
@@ -130,16 +130,15 @@ def _console(args, header, scen, log_path: str) -> int:
         grounder = StandIn(name, lambda: registry.create("grounder", "expert"))  # made on the worker
 
         def _load_learned():
-            if not os.environ.get("OMP_NUM_THREADS"):
-                import torch
+            import torch  # noqa: F401 - torch_threads sets its threads
 
-                torch.set_num_threads(1)  # one core for the grounder, one for the parser and the screen
+            torch_threads(args)
             return registry.create("grounder", name)
 
         load_grounder = _load_learned
 
     def load_parser():
-        parser, why = make_parser(args.parser, args.llm)
+        parser, why = make_parser(args.parser, args.llm, **({"n_threads": args.threads} if args.threads else {}))
         if why:
             notes_late.append(why)
         return parser
@@ -239,6 +238,9 @@ def chat_args(ch) -> None:
     ch.add_argument("--script", default=None, metavar="FILE", help="read the lines from FILE ('-' = stdin)")
     ch.add_argument("--log", default=None, metavar="FILE.jsonl", help="session log (default: a new file in the cache)")
     ch.add_argument("--resume", default=None, metavar="FILE.jsonl", help="replay this log and go on appending to it")
+    ch.add_argument("--threads", type=int, default=None, metavar="N",
+                    help="CPU threads for each model, llama.cpp's parser and torch's grounder (default 1 each: "
+                         "they share two cores, and a busy machine slows them least)")
     ch.add_argument("--steps", type=int, default=10, help="robot steps after each fused sentence (default 10)")
     ch.add_argument("--epsilon", type=float, default=0.05, help="human reliability mixing (default 0.05)")
     ch.add_argument("--ask", default=None, choices=["auto", "never"],

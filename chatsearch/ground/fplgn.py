@@ -30,7 +30,7 @@ import torch  # noqa: E402
 from torchvision.ops import roi_align  # noqa: E402
 
 from chatsearch.cache import MapLRU
-from chatsearch.errors import ChatsearchError
+from chatsearch.errors import ChatsearchError, Interrupted
 from chatsearch.ground.base import GrounderUnavailable, clip
 from chatsearch.ground.lgn import LGN, LGNConfig, RoIPooler, build_lgn
 from chatsearch.ground.dihedral import dihedral_points, dihedral_relation_index, dihedral_window
@@ -246,8 +246,11 @@ class LGNGrounder:
     """A trained FP-LGN or C-LGN as a grounder (CPU, eval mode, no gradients), averaging its
     logits over ``views`` dihedral views (1: the map as it is)."""
 
-    CACHE_PYRAMIDS = 64
-    CACHE_GRIDS = 8
+    CACHE_PYRAMIDS = 16
+    CACHE_GRIDS = 2
+    #: bytes of finished likelihood grids kept (float32, one per landmark and relation): on a
+    #: 200 m map at 1 m cells 2.2 MB a landmark with all 14 relations, so about 114 landmarks
+    CACHE_LIKELIHOOD_BYTES = 256 * 2 ** 20
 
     def __init__(self, net: LGN, meta: dict | None = None, threads: int | None = None, views: int = DEFAULT_VIEWS):
         if views not in (1, 2, 4, 8):
@@ -260,10 +263,12 @@ class LGNGrounder:
         self._rel_t = [torch.from_numpy(r) for r in self._rel]
         self._encoder = _Encoder(net)
         self.path: Path | None = None
-        # per landmark: the feature pyramids (about 5 MB each with 4 views) and the full-grid head
-        # inputs (about 80 MB each with 4 views on a 200 m map at 1 m cells)
+        # per landmark: the feature pyramids (about 5 MB each with 4 views), the full-grid head
+        # inputs (about 80 MB each with 4 views on a 200 m map at 1 m cells) and, per landmark
+        # and relation, the finished likelihood grid (160 kB there)
         self._pyramid_cache = MapLRU(self.CACHE_PYRAMIDS)
         self._grid_cache = MapLRU(self.CACHE_GRIDS)
+        self._lik_cache = MapLRU(1 << 20, max_bytes=self.CACHE_LIKELIHOOD_BYTES)
         if threads:
             torch.set_num_threads(threads)
 
@@ -306,15 +311,17 @@ class LGNGrounder:
         return self._pyramid_cache.get(m, b.id, make)
 
     @torch.no_grad()
-    def _map_pre(self, m: Map, landmark: str, x: np.ndarray, y: np.ndarray) -> torch.Tensor:
+    def _map_pre(self, m: Map, landmark: str, x: np.ndarray, y: np.ndarray, should_stop=None) -> torch.Tensor:
         """Per view, the relation-independent head input of each point, [V, N, H], ``BATCH``
-        points at a time."""
+        points at a time; ``should_stop()`` true between batches raises ``Interrupted``."""
         lm = self._pyramids(m, landmark)
         q0 = to_window_px(lm.window, x, y).astype(np.float32)
         out = torch.empty((len(self.views), len(q0), self.net.cfg.head_hidden))
         for v, (k, mi) in enumerate(self.views):
             q = torch.from_numpy(dihedral_points(q0, k, mi, self.net.cfg.window_px))
             for j in range(0, len(q), BATCH):
+                if should_stop is not None and should_stop():
+                    raise Interrupted(f"grounding {landmark} was interrupted")
                 qj = q[j:j + BATCH]
                 if self._encoder.ok:
                     self._encoder(lm, v, qj, out[v, j:j + BATCH])
@@ -362,14 +369,42 @@ class LGNGrounder:
             logits = lv if logits is None else logits + lv
         return clip(torch.sigmoid(logits / len(pre)).double().numpy())
 
+    def _grid_pre(self, m: Map, landmark: str, grid: Grid, should_stop=None) -> torch.Tensor:
+        """``_map_pre`` at every cell centre of ``grid`` (cached: the costly first call)."""
+        def make():
+            X, Y = grid.centers()
+            return self._map_pre(m, landmark, X.ravel(), Y.ravel(), should_stop)
+
+        return self._grid_cache.get(m, (landmark, grid), make)
+
     def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
         b = m.building(obs.landmark)
 
         def make():
-            X, Y = grid.centers()
-            return self._map_pre(m, b.id, X.ravel(), Y.ravel())
+            return self._head(self._grid_pre(m, b.id, grid), obs.relation).reshape(grid.shape).astype(np.float32)
 
-        return self._head(self._grid_cache.get(m, (b.id, grid), make), obs.relation).reshape(grid.shape)
+        return self._lik_cache.get(m, (b.id, grid, obs.relation), make).astype(np.float64)
+
+    def learn(self, m: Map, grid: Grid, landmark: str, should_stop=None) -> None:
+        """Compute and keep ``landmark``'s likelihood for every relation on ``grid`` (one pass of
+        the map encoder, then the head per relation), so that each later ``likelihood`` about it
+        is a cache lookup. ``should_stop()`` true between batches stops it (``Interrupted``),
+        keeping what is finished."""
+        b = m.building(landmark)
+        self._grid_pre(m, b.id, grid, should_stop)
+        for r in RELATIONS:
+            if should_stop is not None and should_stop():
+                raise Interrupted(f"grounding {landmark} was interrupted")
+            self.likelihood(Observation("target", r, b.id), m, grid)
+
+    def holds(self, m: Map, grid: Grid, landmark: str) -> bool:
+        """Whether every relation's likelihood about ``landmark`` on ``grid`` is kept."""
+        b = m.building(landmark)
+        return all((m, (b.id, grid, r)) in self._lik_cache for r in RELATIONS)
+
+    def capacity(self, grid: Grid) -> int:
+        """How many landmarks' likelihoods (every relation) the cache keeps on ``grid``."""
+        return max(1, self.CACHE_LIKELIHOOD_BYTES // (len(RELATIONS) * 4 * grid.shape[0] * grid.shape[1]))
 
     def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
         return self._head(self._map_pre(m, landmark, np.asarray(x, float), np.asarray(y, float)), relation)

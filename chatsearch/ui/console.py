@@ -38,7 +38,7 @@ from types import SimpleNamespace
 from rich.console import Console
 from rich.text import Text
 
-from chatsearch.errors import ChatsearchError
+from chatsearch.errors import ChatsearchError, Interrupted
 from chatsearch.ui.chat import ChatLoop, clean_line
 from chatsearch.ui.complete import completion_phrases, line_history, make_completer
 from chatsearch.ui.screen import NUMBERED_FROM, SearchScreen, compact_legend
@@ -69,11 +69,16 @@ class StandIn:
         self.learned = None
         self.known: OrderedDict[str, None] = OrderedDict()  # landmarks the learned grounder holds, oldest first
         self.pending: set[str] = set()  # landmarks the expert answered for since it loaded
+        self.grid = None  # the session's grid, once a landmark has been learned on it
 
     def capacity(self) -> int:
-        """How many landmarks the learned grounder is trusted to hold: one under its bounded
-        cache of grid embeddings, so a landmark it has dropped is the expert's until grounded
-        again in the background, never a first call on the input's path."""
+        """How many landmarks the learned grounder is trusted to hold: what its bounded cache of
+        finished likelihoods keeps (every relation of each), or one under its cache of grid
+        embeddings, so a landmark it has dropped is the expert's until grounded again in the
+        background, never a first call on the input's path."""
+        cap = getattr(self.learned, "capacity", None)
+        if callable(cap) and self.grid is not None:
+            return max(1, int(cap(self.grid)) - 1)
         return max(1, int(getattr(self.learned, "CACHE_GRIDS", 8)) - 1)
 
     def remember(self, landmark: str) -> None:
@@ -100,11 +105,16 @@ class StandIn:
         self.pending.add(obs.landmark)
         return self.expert.likelihood(obs, m, grid)
 
-    def learn(self, landmark: str, m, grid, target: str = "bag") -> None:
-        """Ground ``landmark`` with the learned grounder (its first, costly call for it)."""
+    def learn(self, landmark: str, m, grid, target: str = "bag", should_stop=None) -> None:
+        """Ground ``landmark`` with the learned grounder (its first, costly call for it): every
+        relation where the grounder can keep them (``learn``), else its grid embedding."""
         from chatsearch.vocab import Observation
 
-        self.learned.likelihood(Observation(target, "near", landmark), m, grid)
+        self.grid = grid
+        if callable(getattr(self.learned, "learn", None)):
+            self.learned.learn(m, grid, landmark, should_stop=should_stop)
+        else:
+            self.learned.likelihood(Observation(target, "near", landmark), m, grid)
         self.remember(landmark)
         self.pending.discard(landmark)
 
@@ -372,6 +382,7 @@ class OperatorConsole:
         self.ready_grounder = None
         self.grounder_error: str | None = None
         self._warm_landmarks: set[str] = set()
+        self._ahead_done: set[str] = set()  # landmarks grounded ahead of need (or tried)
         self.snap: Snapshot | None = None
         self._version = 0
         self._map_cache = (None, None)
@@ -444,13 +455,15 @@ class OperatorConsole:
         while True:
             with self.cv:
                 while not self.queue and not self.quitting and self.ready_grounder is None and not to_warm \
-                        and not self._to_learn():
+                        and not self._to_learn() and not self._ahead():
                     self.cv.wait(0.25)
                 if self.ready_grounder is not None:
                     g, self.ready_grounder = self.ready_grounder, None
                     line = None
                 elif not self.queue and self._to_learn():
                     g, line = self._to_learn()[0], None
+                elif not self.queue and not to_warm and self._ahead():
+                    g, line = ("ahead", self._ahead()[0]), None
                 elif self.queue:
                     line, g = self.queue.popleft(), None
                     self.busy = line
@@ -460,6 +473,9 @@ class OperatorConsole:
                     line = g = None
             if isinstance(g, str):
                 self._learn(g)
+                continue
+            if isinstance(g, tuple):
+                self._learn_ahead(g[1])
                 continue
             if g is not None:
                 self._refine(g)
@@ -520,6 +536,44 @@ class OperatorConsole:
             return []
         return sorted(g.pending)
 
+    def _ahead(self) -> list[str]:
+        """The landmarks the learned grounder can ground before anyone names them: those of the
+        map it does not hold yet, while its cache has room (one fewer than it keeps, so the
+        landmark of the next sentence fits)."""
+        g = self.s.grounder
+        if (not isinstance(g, StandIn) or g.learned is None or self.grounder_error or g.pending
+                or not callable(getattr(g.learned, "learn", None))):
+            return []
+        g.grid = self.s.world.grid
+        if len(g.known) >= g.capacity() - 1:
+            return []
+        return [b.id for b in self.s.world.map.buildings if b.id not in g.known and b.id not in self._ahead_done]
+
+    def _learn_ahead(self, landmark: str) -> None:
+        """Ground one landmark nobody has named yet with the learned grounder, in the background."""
+        g = self.s.grounder
+        n = len(self.s.world.map.buildings)
+        self._ahead_done.add(landmark)
+        self.background = f"grounding {landmark} with {g.name} ahead of need ({len(self._ahead_done)}/{n})"
+        self.publish()
+        try:
+            g.learn(landmark, self.s.world.map, self.s.world.grid, self.s.target,
+                    should_stop=lambda: bool(self.queue) or self.quitting or self.ready_grounder is not None)
+        except Interrupted:  # a line came in: it goes first, this landmark later
+            self._ahead_done.discard(landmark)
+            return
+        except Exception as e:  # noqa: BLE001 - the expert goes on answering for what it has not grounded
+            self.grounder_error = str(e)
+            self.sink.print(Text(f"! {g.name} could not ground {landmark} ({e}); the expert goes on", style="red"))
+            return
+        finally:
+            self.background = None
+        if not self._ahead():
+            held = sum(b.id in g.known for b in self.s.world.map.buildings)
+            self.sink.print(Text(f"{g.name} has grounded {held} of the {n} landmarks ahead of need", style="dim"))
+        self.publish()
+        self._emit("ahead", landmark)
+
     def _refine(self, learned) -> None:
         """The learned grounder has loaded: the landmarks the expert answered for are now pending."""
         g = self.s.grounder
@@ -539,8 +593,11 @@ class OperatorConsole:
         self.background = f"grounding {landmark} with {g.name} (first time)"
         self.publish()
         try:
-            g.learn(landmark, self.s.world.map, self.s.world.grid, self.s.target)
+            g.learn(landmark, self.s.world.map, self.s.world.grid, self.s.target,
+                    should_stop=lambda: bool(self.queue) or self.quitting)
             n = self.s.reground(landmarks={landmark})
+        except Interrupted:  # a line came in: it goes first; the landmark stays pending
+            return
         except Exception as e:  # noqa: BLE001 - the expert goes on answering for it
             self.grounder_error = str(e)
             self.sink.print(Text(f"! {g.name} could not ground {landmark} ({e}); the expert goes on", style="red"))
@@ -562,8 +619,11 @@ class OperatorConsole:
                 from chatsearch.ground.base import observation_likelihood
                 from chatsearch.vocab import Observation
 
-                observation_likelihood(g, Observation(self.s.target, "near", b[0].id), self.s.world.map,
-                                       self.s.world.grid)  # weights, the first forward pass
+                if callable(getattr(g, "learn", None)):  # weights, the first forward pass
+                    g.learn(self.s.world.map, self.s.world.grid, b[0].id)
+                else:
+                    observation_likelihood(g, Observation(self.s.target, "near", b[0].id), self.s.world.map,
+                                           self.s.world.grid)
                 self._warm_landmarks = {b[0].id}
         except Exception as e:  # noqa: BLE001 - the stand-in goes on
             self.grounder_error = str(e)
