@@ -15,18 +15,18 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from chatsearch.cli._common import ArgParser
 from chatsearch.errors import ChatsearchError
 
-COMMANDS = ("chat", "demo", "maps", "parse", "parse-eval", "experiment", "data", "ground", "train", "evaluate")
+COMMANDS = ("chat", "demo", "maps", "parse", "parse-eval", "experiment", "data", "ground", "train", "evaluate", "study")
 
 
 def build_parser() -> argparse.ArgumentParser:
     from chatsearch import __version__
-    from chatsearch.cli import chat, experiment, ground, maps, parse, train
+    from chatsearch.cli import chat, experiment, ground, maps, parse, study, train
 
     p = ArgParser(prog="chatsearch", description="Tell a search robot, in plain language, where to look. "
                   "With no command (or only chat options, e.g. `chatsearch --map M`), runs `chatsearch chat`.")
     p.add_argument("--version", action="version", version=f"chatsearch {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=ArgParser)
-    for mod in (maps, chat, parse, experiment, ground, train):
+    for mod in (maps, chat, parse, experiment, ground, train, study):
         mod.add(sub)
     return p
 
