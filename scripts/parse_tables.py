@@ -23,6 +23,7 @@ SETS = {
     "external-a": "parse_external_a.jsonl",
     "external-c": "parse_external_c.jsonl",
     "external-d": "parse_external_d.jsonl",
+    "external-e": "parse_external_e.jsonl",
     "external-dev": "parse_external_dev.jsonl",
     "dev": "parse_dev.jsonl",
     "dev2": "parse_dev2.jsonl",
