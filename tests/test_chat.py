@@ -182,10 +182,38 @@ def test_cli_bad_logs_exit_2(tmp_path, capsys):
     assert main(["chat", "--resume", str(bad), "--grounder", "expert", "--script", os.devnull]) == 2
     assert "line 1: malformed session record" in capsys.readouterr().err
     for args in (["chat", "--seed", "-1"], ["chat", "--epsilon", "2"], ["demo", "--interval", "0"],
-                 ["experiment", "--seed", "-1"]):
+                 ["experiment", "--seed", "-1"], ["chat", "--threads", "0"]):
         assert main(args + ["--grounder", "expert"]) == 2, args
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("chatsearch: --"), err
+
+
+@pytest.mark.llm
+@pytest.mark.torch
+def test_cli_threads_reach_both_models(tmp_path, capsys, monkeypatch):
+    import torch
+
+    from chatsearch.agent import parts
+
+    made, real = [], parts.make_parser
+
+    def recording(*a, **kw):
+        p, why = real(*a, **kw)
+        made.append(p)
+        return p, why
+
+    monkeypatch.setattr(parts, "make_parser", recording)
+    script = tmp_path / "s.txt"
+    script.write_text("the bag is near building 3\n")
+    before = torch.get_num_threads()
+    try:
+        assert main(["chat", "--grounder", "fplgn", "--threads", "2", "--script", str(script),
+                     "--log", str(tmp_path / "l.jsonl"), "--steps", "1"]) == 0
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+    assert "landmark building 3" in capsys.readouterr().out
+    assert [p.llm.context_params.n_threads for p in made] == [2]  # the chat's own tuned parser
 
 
 @pytest.mark.llm
