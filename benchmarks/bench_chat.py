@@ -99,6 +99,7 @@ class Driver:
         from chatsearch import registry
         from chatsearch.agent.parts import make_parser
         from chatsearch.agent.session import SearchSession
+        from chatsearch.cli._common import torch_threads
         from chatsearch.sim.scenario import random_scenario
         from chatsearch.ui.console import OperatorConsole, PendingParser, StandIn
         from chatsearch.world.regions import DEFAULT_MAP
@@ -109,20 +110,18 @@ class Driver:
         out = Vt100_Output(self.sink, lambda: Size(rows=args.rows, columns=args.cols), term="xterm-256color",
                            enable_cpr=False)
         name = args.grounder
+        threads = {"n_threads": args.threads} if args.threads and args.parser != "rules" else {}
         expert = registry.create("grounder", "expert")
         g = expert if name == "expert" else StandIn(name, expert)
         session = SearchSession(random_scenario(DEFAULT_MAP, 0), PendingParser(args.parser), g, seed=0, ask=args.ask)
 
         def load_grounder():
-            if not os.environ.get("OMP_NUM_THREADS"):
-                import torch
-
-                torch.set_num_threads(1)
+            torch_threads(args)  # what `chatsearch chat --threads N` does
             return registry.create("grounder", name)
 
         self.t_start = time.perf_counter()
         self.con = OperatorConsole(session, steps_per_sentence=args.steps,
-                                   load_parser=lambda: make_parser(args.parser)[0],
+                                   load_parser=lambda: make_parser(args.parser, **threads)[0],
                                    load_grounder=None if name == "expert" else load_grounder, input=self.inp,
                                    output=out)
         self.events: list[tuple[str, float, object]] = []
@@ -219,15 +218,18 @@ def main() -> None:
     ap.add_argument("--ask", default="auto", choices=["auto", "never"])
     ap.add_argument("--load", type=int, default=os.cpu_count() or 2, help="busy processes for the loaded run")
     ap.add_argument("--starts", type=int, default=3, help="start -> prompt runs")
+    ap.add_argument("--threads", type=int, default=None, help="threads for each model, as `chat --threads N` "
+                    "(default: the chat's, 1 each)")
+    ap.add_argument("--no-idle", action="store_true", help="only the loaded run (and start -> prompt)")
     args = ap.parse_args()
     print(f"{os.cpu_count()} cores; parser {args.parser}, grounder {args.grounder}, {args.cols} x {args.rows}, "
-          f"{args.steps} robot steps a sentence, ask {args.ask}")
+          f"{args.steps} robot steps a sentence, ask {args.ask}, threads {args.threads or 1} per model")
 
-    t = start_to_prompt(args.cols, args.rows, args.starts, [])
+    t = start_to_prompt(args.cols, args.rows, args.starts, ["--threads", str(args.threads)] if args.threads else [])
     print(f"start -> prompt, real `chatsearch chat` in a pseudo-terminal (default parts): {fmt(t)}; each "
           + ", ".join(f"{x:.2f} s" for x in t))
 
-    for loaded in (False, True):
+    for loaded in ((True,) if args.no_idle else (False, True)):
         label = f"{args.load} busy processes started by the benchmark" if loaded else "idle cores"
         with busy(args.load if loaded else 0):
             d = Driver(args)  # a fresh session and grounder: the first sentences about landmarks are first

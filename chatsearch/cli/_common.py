@@ -122,8 +122,10 @@ def torch_threads(args) -> None:
     """Give torch ``--threads`` (the chat's), else one thread unless ``OMP_NUM_THREADS`` says
     otherwise: one core for the grounder, one for the parser and the screen."""
     threads = getattr(args, "threads", None) or (None if os.environ.get("OMP_NUM_THREADS") else 1)
-    if threads and "torch" in sys.modules:
-        sys.modules["torch"].set_num_threads(threads)
+    if threads:
+        import torch
+
+        torch.set_num_threads(threads)
 
 
 def session_parts(args, grounder: str | None = None):
@@ -132,6 +134,6 @@ def session_parts(args, grounder: str | None = None):
     parser = make_parser(args)
     g, why = make_grounder(args.grounder or grounder)
     note(why)
-    if getattr(args, "threads", None):
+    if getattr(args, "threads", None) and "torch" in sys.modules:  # a learned grounder: torch is loaded
         torch_threads(args)
     return parser, g

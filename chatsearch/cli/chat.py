@@ -130,8 +130,6 @@ def _console(args, header, scen, log_path: str) -> int:
         grounder = StandIn(name, lambda: registry.create("grounder", "expert"))  # made on the worker
 
         def _load_learned():
-            import torch  # noqa: F401 - torch_threads sets its threads
-
             torch_threads(args)
             return registry.create("grounder", name)
 
