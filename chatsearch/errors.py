@@ -40,5 +40,24 @@ class UnknownLandmark(ChatsearchError):
         super().__init__(f"no landmark {name!r} on this map.{hint}")
 
 
+class NotABuilding(UnknownLandmark):
+    """A name that is on the map but is a street, intersection or place, where a building is needed."""
+
+    def __init__(self, name: str, kind: str, landmark_id: str):
+        self.name, self.kind, self.landmark_id, self.closest = name, kind, landmark_id, []
+        what = "" if landmark_id.lower() == " ".join(name.lower().split()) else f" ({landmark_id})"
+        ChatsearchError.__init__(self, f"{name}{what} is a{'n' if kind[0] in 'aeiou' else ''} {kind}, not a building; "
+                                       "only buildings can be used here: give building N or a building's name")
+
+
+class AmbiguousLandmark(UnknownLandmark):
+    """A name that several landmarks on the map answer to. Carries their ids in ``closest``."""
+
+    def __init__(self, name: str, candidates: list[str]):
+        self.name, self.closest = name, candidates
+        ChatsearchError.__init__(self, f"{name!r} names {len(candidates)} landmarks on this map: "
+                                       f"{', '.join(candidates)}; say which one")
+
+
 class Interrupted(ChatsearchError):
     """Work in the background (a grounder's ``learn``) stopped because its caller asked it to."""

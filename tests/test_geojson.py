@@ -59,7 +59,7 @@ POLY = {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 1], [0, 
     ({"type": "FeatureCollection", "features": [{"properties": {"kind": "building", "id": "building 1"}}]},
      "feature 0 has no valid geometry"),
     ({"type": "FeatureCollection", "features": [{"properties": {"kind": "tree"}, "geometry": POLY}]},
-     "must be building, entrance or road"),
+     "must be building, entrance, road or place"),
     ({"type": "FeatureCollection", "features": [{"properties": {"kind": "building", "id": "b1"}, "geometry": POLY}]},
      "must look like 'building 7'"),
     ({"type": "FeatureCollection", "features": [

@@ -15,22 +15,52 @@ def _maps_list(args) -> int:
         m = load_region(name)
         rows.append({"name": name, "width_m": round(m.width, 1), "height_m": round(m.height, 1),
                      "buildings": len(m.buildings), "entrances": len(m.entrances), "roads": len(m.roads),
+                     "streets": len(m.streets), "intersections": len(m.intersections), "places": len(m.places),
                      "default": name == DEFAULT_MAP})
     if args.json:
         print(json.dumps({"n": len(rows), "default": DEFAULT_MAP, "maps": rows}))
         return 0
     from rich.console import Console
+
+    con = Console()
+    t = _regions_table(rows, narrow=False)
+    full = con.measure(t, options=con.options.update_width(1000)).maximum
+    if not con.is_terminal:  # a pipe or file gets the whole table, not one squeezed to 80 columns
+        con = Console(width=max(con.width, full))
+    elif full > con.width:
+        t = _regions_table(rows, narrow=True)
+    con.print(t)
+    con.print("streets: named roads; corners: where two streets meet; places: named points of interest "
+              "outside buildings (those inside are the buildings' aliases)", width=min(con.width, 100))
+    return 0
+
+
+#: maps list columns: row key -> (header, header in a narrow terminal)
+_COLUMNS = {"buildings": ("buildings", "build-\nings"), "entrances": ("entrances", "entr-\nances"),
+            "roads": ("roads", "roads"), "streets": ("streets", "streets"),
+            "intersections": ("corners", "cor-\nners"), "places": ("places", "places")}
+
+
+def _regions_table(rows: list[dict], narrow: bool):
+    """The regions as a rich Table; ``narrow`` (a terminal narrower than the full table): two-line headers,
+    no borders and, when every region has one size, that size in the title instead of a column."""
+    from rich import box
     from rich.table import Table
 
-    t = Table(title=f"{len(rows)} bundled regions (real OpenStreetMap data, ODbL)")
-    for col in ("name", "size", "buildings", "entrances", "roads"):
-        t.add_column(col, justify="left" if col == "name" else "right")
+    sizes = {f"{r['width_m']:.0f} x {r['height_m']:.0f} m" for r in rows}
+    size_col = not narrow or len(sizes) > 1
+    each = "" if size_col else f", each {sizes.pop()}"
+    t = Table(title=f"{len(rows)} bundled regions{each} (real OpenStreetMap data, ODbL)",
+              box=None if narrow else box.SIMPLE_HEAD, collapse_padding=narrow, pad_edge=not narrow)
+    t.add_column("name", no_wrap=True, vertical="bottom")
+    if size_col:
+        t.add_column("size", justify="right", no_wrap=True, vertical="bottom")
+    for wide_head, narrow_head in _COLUMNS.values():
+        t.add_column(narrow_head if narrow else wide_head, justify="right", no_wrap=True, vertical="bottom")
     for r in rows:
-        mark = " (default)" if r["default"] else ""
-        t.add_row(r["name"] + mark, f"{r['width_m']:.0f} x {r['height_m']:.0f} m", str(r["buildings"]),
-                  str(r["entrances"]), str(r["roads"]))
-    Console().print(t)
-    return 0
+        size = [f"{r['width_m']:.0f} x {r['height_m']:.0f} m"] if size_col else []
+        t.add_row(r["name"] + (" (default)" if r["default"] else ""), *size, *(str(r[c]) for c in _COLUMNS))
+    return t
 
 
 def _maps_show(args) -> int:
@@ -42,7 +72,7 @@ def _maps_show(args) -> int:
     m = load_map(args.map)
     if args.width is not None and args.width < 8:
         raise ChatsearchError(f"--width {args.width} is too narrow; give at least 8 columns")
-    Console().print(MapView(m, max_width=args.width))
+    Console().print(MapView(m, max_width=args.width, landmarks=True))
     return 0
 
 
@@ -70,10 +100,10 @@ def add(sub) -> None:
 
     maps = sub.add_parser("maps", help="list the bundled maps or draw one")
     msub = maps.add_subparsers(dest="maps_command", parser_class=ArgParser)
-    ml = msub.add_parser("list", help="the bundled regions: name, size, buildings")
+    ml = msub.add_parser("list", help="the bundled regions: name, size, buildings, streets, corners, places")
     ml.add_argument("--json", action="store_true", help="one JSON object on stdout")
     ml.set_defaults(func=_maps_list)
-    ms = msub.add_parser("show", help="draw a map in the terminal")
+    ms = msub.add_parser("show", help="draw a map in the terminal: buildings, roads, street names, places")
     ms.add_argument("map", nargs="?", default=None,
                     help="bundled region name or a .geojson/.osm/.osm.pbf file (default: the default region)")
     ms.add_argument("--width", type=int, default=None, help="at most this many columns (default: terminal width)")

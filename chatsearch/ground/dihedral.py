@@ -57,7 +57,8 @@ def dihedral_map(m: Map, k: int, mirror: bool) -> tuple[Map, Callable]:
     if k % 2:
         w, h = h, w
     bounds = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
-    return replace(m, buildings=blds, roads=roads, bounds=bounds, _cache={}), pts
+    places = tuple(replace(p, geometry=geom(p.geometry)) for p in m.places)
+    return replace(m, buildings=blds, roads=roads, bounds=bounds, places=places, _cache={}), pts
 
 
 #: per input width, the channels that change sign when the map is mirrored: the pose channels'

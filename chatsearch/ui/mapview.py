@@ -1,4 +1,6 @@
-"""rich renderable of a ``Map``: buildings (numbered on their footprints), roads, entrances.
+"""rich renderable of a ``Map``: buildings (numbered on their footprints), roads, entrances and,
+with ``landmarks=True``, street names along (or beside) their streets and places as lettered
+markers explained by the legend.
 
 Colour terminals get two map rows per character row (the upper half block ``▀`` carries the
 north row as foreground, the south row as background), so cells stay square. Without colour
@@ -40,6 +42,18 @@ OUTLINE_COLOUR = "#5f87ff"     # building outlines on a heatmap
 HEAT_ENTRANCE_COLOUR = "#ff5fff"  # entrances on a heatmap
 CAMERA_TINT = (90, 200, 220)
 HEAT_GLYPHS = " .,:;+*%@"
+STREET_LABEL_COLOUR = "#d7d7ff"
+PLACE_COLOUR = "#ff5faf"
+
+
+def place_key(k: int) -> str:
+    """The marker of the ``k``-th place: ``*A`` .. ``*Z``, then ``*AA`` ..."""
+    s = ""
+    k += 1
+    while k:
+        k, r = divmod(k - 1, 26)
+        s = chr(65 + r) + s
+    return "*" + s
 
 
 @lru_cache(maxsize=4096)
@@ -79,16 +93,20 @@ class MapView:
                  heat_grid: Grid | None = None, heat_max: float | None = None, highlight: str | None = None,
                  caption: str | None = None, marks: list[tuple] | None = None,
                  shade: np.ndarray | None = None, legend_extra: str | None = None, max_rows: int | None = None,
-                 legend: bool = True, heat_floor: float = 0.0, heat_label: str | None = None):
+                 legend: bool = True, heat_floor: float = 0.0, heat_label: str | None = None,
+                 landmarks: bool = False):
         """``marks``: (x, y, text, colour[, background]) drawn over the map in order (later ones on
         top), the text from the mark's column to the east; ``shade``: a bool mask on ``heat_grid``
         (e.g. camera cones) tinted on colour terminals; ``legend_extra``: a line appended to the
         legend (what the marks mean); ``legend=False`` leaves the legend out (``legend_lines``
-        gives it apart); ``heat_label``: what the heat ramp means (default its value range)."""
+        gives it apart); ``heat_label``: what the heat ramp means (default its value range);
+        ``landmarks``: label the streets and mark the places (``landmark_cells``)."""
         self.marks, self.shade, self.legend_extra = marks or [], shade, legend_extra
         self.map, self.max_width, self.title, self.max_rows = m, max_width, title, max_rows
         self.heat, self.heat_grid, self.heat_max, self.heat_floor = heat, heat_grid, heat_max, heat_floor
         self.highlight, self.caption, self.legend, self.heat_label = highlight, caption, legend, heat_label
+        self.landmarks = landmarks
+        self._unlabelled: list[str] = []  # streets the last drawing found no room to name
         if heat is not None and (heat_grid is None or heat.shape != heat_grid.shape):
             raise ValueError("heat needs the grid it lives on (same shape)")
 
@@ -179,6 +197,57 @@ class MapView:
                 out[s] = ch
         return out
 
+    def landmark_cells(self, grid: Grid, rows: int, taken, cls: np.ndarray
+                       ) -> tuple[dict[tuple[int, int], tuple[str, str, None]], list[str]]:
+        """Place markers (``place_key``, at each point of a place) and street names, on character
+        cells clear of ``taken`` (the building numbers) and of each other, names off buildings
+        (``cls``, the display classes): a name runs along its street where it runs more east-west;
+        beside it (east, else west), else down along it, where more north-south; tried at the
+        middle of its longest stretch, then further along. Returns the cells and the streets that
+        found no room."""
+        out: dict[tuple[int, int], tuple[str, str, None]] = {}
+        busy = set(taken)
+        W = grid.shape[1]
+        H = cls.shape[0]
+        on_building = (cls[H - 1::-2] == BUILDING) | (cls[H - 2::-2] == BUILDING)  # [rows, W], row 0 north
+
+        def at(x: float, y: float) -> tuple[int, int]:
+            r, c = grid.world_to_cell(x, y)
+            return rows - 1 - r // 2, c
+
+        def put(spots, text, colour, avoid: bool = True) -> bool:
+            if not all(0 <= r < rows and 0 <= c < W and not busy & {(r, c - 1), (r, c), (r, c + 1)}
+                       and not (avoid and on_building[r, c]) for r, c in spots):
+                return False
+            for sp, ch in zip(spots, text):
+                out[sp] = (ch, colour, None)
+            busy.update(spots)
+            return True
+
+        for k, p in enumerate(self.map.places):
+            key = place_key(k)
+            for g in shapely.get_parts(p.geometry):
+                r, c = at(g.x, g.y)
+                put([(r, c + i) for i in range(len(key))], key, PLACE_COLOUR, avoid=False)
+        unlabelled = []
+        for st in sorted(self.map.streets, key=lambda s: (-s.geometry.length, s.name)):
+            line = max(shapely.get_parts(st.geometry), key=lambda g: g.length)
+            n, off = len(st.name), int(math.ceil(st.width / 2 / grid.cell)) + 1
+            for f in (0.5, 0.35, 0.65, 0.2, 0.8):
+                (x0, y0), (x1, y1) = [line.interpolate(min(max(f + d, 0), 1), normalized=True).coords[0]
+                                      for d in (-0.05, 0.05)]
+                r, c = at(*line.interpolate(f, normalized=True).coords[0])
+                if abs(x1 - x0) >= abs(y1 - y0) / 2:  # a character is two map rows tall
+                    tries = [[(r, c - n // 2 + i) for i in range(n)]]
+                else:
+                    tries = [[(r, c + off + i) for i in range(n)], [(r, c - off - n + 1 + i) for i in range(n)],
+                             [(r - n // 2 + i, c) for i in range(n)]]
+                if any(put(spots, st.name, STREET_LABEL_COLOUR) for spots in tries):
+                    break
+            else:
+                unlabelled.append(st.name)
+        return out, unlabelled
+
     def cells(self, cols: int, colour: bool) -> list[list[tuple[str, str | None, str | None, bool]]]:
         """The map as character rows of (character, foreground, background, bold); colours are
         hex strings (None without colour). ``__rich_console__`` and the full-screen console
@@ -188,6 +257,9 @@ class MapView:
         heat = self.sampled_heat(grid)
         labels = self.labels(grid, rows)
         marks = self.mark_cells(grid, rows)
+        if self.landmarks:
+            named, self._unlabelled = self.landmark_cells(grid, rows, labels, cls)
+            marks = {**named, **marks}
         shade = self.sampled_shade(grid)
         hl = None
         if self.highlight:
@@ -306,4 +378,20 @@ class MapView:
             legend.append("  ", Style(bgcolor=ENTRANCE_COLOUR)).append(" entrance")
         else:
             legend = Text("legend: # building (number = id)   . road   e entrance")
-        return [legend] + ([Text(self.legend_extra)] if self.legend_extra else [])
+        return [legend] + self._landmark_legend(colour) + ([Text(self.legend_extra)] if self.legend_extra else [])
+
+    def _landmark_legend(self, colour: bool) -> list[Text]:
+        """With ``landmarks``: what each place marker is, and the streets left unnamed on the map."""
+        if not self.landmarks:
+            return []
+        out = []
+        if self.map.places:
+            line = Text("places: ")
+            for k, p in enumerate(self.map.places):
+                line.append(place_key(k), Style(color=PLACE_COLOUR, bold=True) if colour else None)
+                what = p.id if p.id != p.name else f"{p.name} ({p.category})"  # an id may carry the category
+                line.append(f" {what}" + ("  " if k + 1 < len(self.map.places) else ""))
+            out.append(line)
+        if self._unlabelled:
+            out.append(Text(f"streets not named on the map (no room): {', '.join(self._unlabelled)}"))
+        return out

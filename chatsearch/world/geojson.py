@@ -1,9 +1,11 @@
 """GeoJSON save/load of a ``Map`` in the local metric frame (docs/architecture.md, formats).
 
 A FeatureCollection with foreign members ``name``, ``bounds``, ``frame`` and ``attribution``;
-features carry ``properties.kind`` = ``building`` (``id``, optional ``name``, ``osm_id``),
-``entrance`` (``building``: the id it belongs to) or ``road`` (``highway``, ``name``, ``width``).
-Coordinates are written as Python floats, so a save/load round trip is exact.
+features carry ``properties.kind`` = ``building`` (``id``, optional ``name``, ``osm_id``,
+``aliases``), ``entrance`` (``building``: the id it belongs to), ``road`` (``highway``, ``name``,
+``width``) or ``place`` (``id``, ``name``, ``tags``, optional ``osm_ids``; a Point or MultiPoint).
+Streets and intersections are derived from the roads, so they are not stored. Coordinates are
+written as Python floats, so a save/load round trip is exact; files without aliases or places load.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import shapely
 from shapely.geometry import LineString, MultiPolygon, Polygon, mapping, shape
 
 from chatsearch.errors import ChatsearchError, MapFileError
-from chatsearch.world.types import Building, Map, Road
+from chatsearch.world.types import Building, Map, Place, Road
 
 FRAME = "local metric: x east, y north, metres"
 
@@ -28,6 +30,8 @@ def map_to_geojson(m: Map) -> dict:
             props["name"] = b.name
         if b.osm_id:
             props["osm_id"] = b.osm_id
+        if b.aliases:
+            props["aliases"] = list(b.aliases)
         feats.append({"type": "Feature", "properties": props, "geometry": mapping(b.footprint)})
     for e in m.entrances:
         feats.append({"type": "Feature", "properties": {"kind": "entrance", "building": e.building},
@@ -37,6 +41,11 @@ def map_to_geojson(m: Map) -> dict:
         if r.name:
             props["name"] = r.name
         feats.append({"type": "Feature", "properties": props, "geometry": mapping(r.centerline)})
+    for p in m.places:
+        props = {"kind": "place", "id": p.id, "name": p.name, "tags": dict(p.tags)}
+        if p.osm_ids:
+            props["osm_ids"] = list(p.osm_ids)
+        feats.append({"type": "Feature", "properties": props, "geometry": mapping(p.geometry)})
     out = {"type": "FeatureCollection", "name": m.name, "bounds": list(m.bounds), "frame": FRAME}
     if m.attribution:
         out["attribution"] = m.attribution
@@ -74,6 +83,7 @@ def geojson_to_map(data: dict, source: str = "<geojson>") -> Map:
     blds: list[dict] = []
     ents: dict[str, list[tuple[float, float]]] = {}
     roads: list[Road] = []
+    places: list[Place] = []
     for k, f in enumerate(feats):
         try:
             props = f.get("properties") or {}
@@ -84,8 +94,11 @@ def geojson_to_map(data: dict, source: str = "<geojson>") -> Map:
         if kind == "building":
             if not isinstance(geom, (Polygon, MultiPolygon)):
                 raise bad(f"feature {k}: a building needs a Polygon or MultiPolygon, got {geom.geom_type}")
+            aliases = props.get("aliases", [])
+            if not isinstance(aliases, list):
+                raise bad(f"feature {k}: a building's aliases must be a list of names, got {aliases!r}")
             blds.append({"id": props.get("id"), "footprint": geom, "name": props.get("name"),
-                         "osm_id": props.get("osm_id")})
+                         "osm_id": props.get("osm_id"), "aliases": tuple(aliases)})
         elif kind == "entrance":
             if geom.geom_type != "Point":
                 raise bad(f"feature {k}: an entrance needs a Point, got {geom.geom_type}")
@@ -98,8 +111,16 @@ def geojson_to_map(data: dict, source: str = "<geojson>") -> Map:
                                   float(props.get("width", -1.0))))
             except (ChatsearchError, TypeError, ValueError) as e:
                 raise bad(f"feature {k}: {e}") from None
+        elif kind == "place":
+            tags, oids = props.get("tags", {}), props.get("osm_ids", [])
+            if not isinstance(tags, dict) or not isinstance(oids, list):
+                raise bad(f"feature {k}: a place's tags must be an object and its osm_ids a list")
+            try:
+                places.append(Place(props.get("id"), props.get("name") or props.get("id"), geom, tags, tuple(oids)))
+            except ChatsearchError as e:
+                raise bad(f"feature {k}: {e}") from None
         else:
-            raise bad(f"feature {k}: properties.kind must be building, entrance or road, got {kind!r}")
+            raise bad(f"feature {k}: properties.kind must be building, entrance, road or place, got {kind!r}")
     if not blds:
         raise bad("no buildings (no feature with properties.kind = \"building\"); "
                   "a search map needs buildings as landmarks")
@@ -108,14 +129,14 @@ def geojson_to_map(data: dict, source: str = "<geojson>") -> Map:
     if orphans:
         raise bad(f"entrances refer to unknown building(s) {', '.join(map(str, orphans))}")
     try:
-        buildings = tuple(Building(b["id"], b["footprint"], b["name"], tuple(ents.get(b["id"], ())), b["osm_id"])
-                          for b in blds)
+        buildings = tuple(Building(b["id"], b["footprint"], b["name"], tuple(ents.get(b["id"], ())), b["osm_id"],
+                                   b["aliases"]) for b in blds)
         bounds = data.get("bounds")
         if bounds is None:
             allb = shapely.total_bounds([b.footprint for b in buildings] + [r.centerline for r in roads])
             bounds = tuple(float(v) for v in allb)
         name = data.get("name") or Path(source).stem
-        return Map(name, tuple(bounds), buildings, tuple(roads), data.get("attribution"))
+        return Map(name, tuple(bounds), buildings, tuple(roads), data.get("attribution"), tuple(places))
     except (ChatsearchError, TypeError, ValueError) as e:
         raise bad(str(e)) from None
 

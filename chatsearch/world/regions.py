@@ -18,6 +18,7 @@ import shapely.affinity
 from shapely.geometry import LineString, box
 
 from chatsearch.errors import UnknownMap
+from chatsearch.world.landmarks import place_points
 from chatsearch.world.osm import assemble_map
 from chatsearch.world.types import Map
 
@@ -29,7 +30,8 @@ REGION_DIR = "data/regions"
 
 def cut_region(m: Map, window: tuple[float, float, float, float], name: str) -> Map:
     """The part of ``m`` inside ``window`` (min_x, min_y, max_x, max_y), shifted so its south-west
-    corner is (0, 0). Only buildings wholly inside are kept (renumbered); roads are clipped."""
+    corner is (0, 0). Only buildings wholly inside are kept (renumbered, with their aliases); roads
+    are clipped; the points of free-standing places inside are kept."""
     x0, y0, x1, y1 = window
     win = box(x0, y0, x1, y1)
     keep = [b for b in m.buildings if win.contains(b.footprint)]
@@ -40,10 +42,12 @@ def cut_region(m: Map, window: tuple[float, float, float, float], name: str) -> 
         parts = [clipped] if isinstance(clipped, LineString) else list(getattr(clipped, "geoms", []))
         roads += [(r.highway, r.name, shift(p)) for p in parts if isinstance(p, LineString) and p.length > 0.5]
     ents = [(x - x0, y - y0) for b in keep for x, y in b.entrances]
+    places = [(oid, p.name, p.tags, x - x0, y - y0) for p in m.places for oid, x, y in place_points(p)
+              if win.contains(shapely.Point(x, y))]
     return assemble_map(
         name, (0.0, 0.0, x1 - x0, y1 - y0),
-        [shift(b.footprint) for b in keep], [(b.osm_id, b.name) for b in keep],
-        ents, roads, attribution=m.attribution,
+        [shift(b.footprint) for b in keep], [(b.osm_id, b.name, b.aliases) for b in keep],
+        ents, roads, attribution=m.attribution, places=places,
     )
 
 
