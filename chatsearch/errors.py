@@ -61,3 +61,18 @@ class AmbiguousLandmark(UnknownLandmark):
 
 class Interrupted(ChatsearchError):
     """Work in the background (a grounder's ``learn``) stopped because its caller asked it to."""
+
+
+class RelationNotApplicable(ChatsearchError):
+    """A relation that means nothing for this kind of landmark ("inside" a street), or that needs
+    something the landmark lacks (a street beside a place for "across from")."""
+
+
+class KindNotSupported(NotABuilding):
+    """A grounder that takes buildings only was given another kind of landmark."""
+
+    def __init__(self, grounder: str, name: str, kind: str, landmark_id: str, instead: str = "expert"):
+        self.name, self.kind, self.landmark_id, self.closest, self.grounder = name, kind, landmark_id, [], grounder
+        what = "" if landmark_id.lower() == " ".join(name.lower().split()) else f" ({landmark_id})"
+        ChatsearchError.__init__(self, f"{grounder} grounds buildings only; {name}{what} is "
+                                       f"a{'n' if kind[0] in 'aeiou' else ''} {kind}: use --grounder {instead}")

@@ -108,18 +108,21 @@ def _ground(args) -> int:
 
     m = load_map(args.map)
     rel, neg = canonical_relation(args.relation)
-    b = m.building(args.landmark)
-    obs = Observation(args.target, rel, b.id, negated=neg != args.negated)
+    lm = m.landmark(args.landmark)
+    obs = Observation(args.target, rel, lm.id, negated=neg != args.negated)
     g = get_grounder(args.grounder)
     grid = Grid.for_map(m, args.cell)
     p = observation_likelihood(g, obs, m, grid)
     caption = (f"p({obs}) by {g.name}: min {p.min():.3f}, max {p.max():.3f}, "
                f"mean {p.mean():.3f} over {grid.shape[0]}x{grid.shape[1]} cells of {grid.cell:g} m")
-    Console().print(MapView(m, heat=p, heat_grid=grid, heat_max=1.0, highlight=b.id, caption=caption))
+    if lm.kind != "building" and g.name == "expert":
+        caption += f"\n{lm.id} is a{'n' if lm.kind[0] in 'aeiou' else ''} {lm.kind}: the expert's parameters " \
+                   "were fitted on judgements about buildings, not yet about this kind"
+    Console().print(MapView(m, heat=p, heat_grid=grid, heat_max=1.0, highlight=lm.id, caption=caption))
     if args.png:
         from chatsearch.ui.figures import likelihood_png
 
-        print(f"figure: {likelihood_png(m, grid, p, args.png, f'{m.name}: {obs} ({g.name})', highlight=b.id)}")
+        print(f"figure: {likelihood_png(m, grid, p, args.png, f'{m.name}: {obs} ({g.name})', highlight=lm.id)}")
     return 0
 
 
@@ -130,7 +133,8 @@ def add(sub) -> None:
     d.set_defaults(func=_data)
 
     g = sub.add_parser("ground", help="a likelihood as a heatmap over the map")
-    g.add_argument("--landmark", required=True, help="building id (building 5) or OSM name")
+    g.add_argument("--landmark", required=True,
+                   help="a building (building 5, its OSM name), a street, a corner (A and B) or a place")
     g.add_argument("--relation", required=True, help="a relation or a synonym (near, close to, outside ...)")
     g.add_argument("--negated", action="store_true")
     g.add_argument("--target", default="bag")

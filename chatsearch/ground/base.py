@@ -11,10 +11,10 @@ from typing import Protocol
 
 import numpy as np
 
-from chatsearch.errors import ChatsearchError
+from chatsearch.errors import ChatsearchError, KindNotSupported, NotABuilding
 from chatsearch.registry import UnknownGrounder  # noqa: F401  (re-exported)
 from chatsearch.vocab import Observation
-from chatsearch.world.types import Grid, Map
+from chatsearch.world.types import Building, Grid, Map
 
 #: Outputs are clipped to [P_MIN, 1 - P_MIN] so a likelihood is never exactly 0 or 1.
 P_MIN = 1e-4
@@ -35,6 +35,17 @@ class Grounder(Protocol):
 
 class GrounderUnavailable(ChatsearchError):
     """A grounder whose weights or parameters are not there; the message says how to make them."""
+
+
+def building_for(grounder: str, m: Map, name: str) -> Building:
+    """``m.building(name)`` for a grounder that takes buildings only: a street, intersection or
+    place raises ``KindNotSupported`` naming ``grounder`` and the expert, which takes every kind."""
+    try:
+        return m.building(name)
+    except KindNotSupported:
+        raise
+    except NotABuilding as e:
+        raise KindNotSupported(grounder, e.name, e.kind, e.landmark_id) from None
 
 
 def clip(p: np.ndarray) -> np.ndarray:

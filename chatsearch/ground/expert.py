@@ -2,6 +2,11 @@
 with their parameters fitted by maximum likelihood on the training crowd labels, as the paper
 fitted its expert model. The expert reads "in front of" as the entrance side (the street side
 for buildings without entrances) and uses each building's silhouette.
+
+It grounds every kind of landmark (``Map.landmark``): streets from their carriageway,
+intersections and places from a small disc round their point(s) (``geometry.features``), with
+the buildings' fitted parameters; a relation that means nothing for the kind ("inside" a street)
+raises ``RelationNotApplicable`` (``semantics.check_relation``).
 """
 
 from __future__ import annotations
@@ -18,8 +23,8 @@ from scipy.optimize import minimize
 from chatsearch.cache import MapLRU
 from chatsearch.errors import ChatsearchError
 from chatsearch.ground.base import GrounderUnavailable, clip
-from chatsearch.ground.geometry import LandmarkFeatures
-from chatsearch.ground.semantics import SPECS, default_params, field
+from chatsearch.ground.geometry import LandmarkFeatures, StreetFeatures, features, features_on_grid
+from chatsearch.ground.semantics import SPECS, check_relation, default_params, field
 from chatsearch.paths import models_dir
 from chatsearch.vocab import RELATIONS, Observation
 from chatsearch.world.types import Grid, Map
@@ -27,9 +32,9 @@ from chatsearch.world.types import Grid, Map
 PARAMS_FILE = "expert_params.json"
 
 
-def grid_features(m: Map, landmark: str, grid: Grid, hull: bool = False) -> LandmarkFeatures:
-    """Features of every cell centre of ``grid`` for ``landmark``."""
-    return LandmarkFeatures.on_grid(m, m.building(landmark), grid, hull=hull)
+def grid_features(m: Map, landmark: str, grid: Grid, hull: bool = False) -> "LandmarkFeatures | StreetFeatures":
+    """Features of every cell centre of ``grid`` for ``landmark`` (any kind)."""
+    return features_on_grid(m, m.landmark(landmark), grid, hull=hull)
 
 
 class ExpertGrounder:
@@ -54,13 +59,15 @@ class ExpertGrounder:
         return self.source != "literature defaults"
 
     def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
-        b = m.building(obs.landmark)
-        f = self._features.get(m, (b.id, grid), lambda: grid_features(m, b.id, grid))
+        lm = m.landmark(obs.landmark)
+        check_relation(obs.relation, m, lm)
+        f = self._features.get(m, (lm.kind, lm.id, grid), lambda: features_on_grid(m, lm, grid))
         return clip(field(obs.relation, f, self.params[obs.relation])).reshape(grid.shape)
 
     def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
-        f = LandmarkFeatures(m, m.building(landmark), x, y)
-        return clip(field(relation, f, self.params[relation]))
+        lm = m.landmark(landmark)
+        check_relation(relation, m, lm)
+        return clip(field(relation, features(m, lm, x, y), self.params[relation]))
 
     # --- persistence ----------------------------------------------------------------------
     def save(self, path: Path, meta: dict | None = None) -> None:

@@ -31,7 +31,7 @@ from torchvision.ops import roi_align  # noqa: E402
 
 from chatsearch.cache import MapLRU
 from chatsearch.errors import ChatsearchError, Interrupted
-from chatsearch.ground.base import GrounderUnavailable, clip
+from chatsearch.ground.base import GrounderUnavailable, building_for, clip
 from chatsearch.ground.lgn import LGN, LGNConfig, RoIPooler, build_lgn
 from chatsearch.ground.dihedral import dihedral_points, dihedral_relation_index, dihedral_window
 from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
@@ -297,7 +297,7 @@ class LGNGrounder:
     def _pyramids(self, m: Map, landmark: str) -> _Landmark:
         """The landmark's window, the pyramid of every view (one backbone pass over the views as a
         batch) and the query-independent encoder parts; cached per (map, landmark)."""
-        b = m.building(landmark)
+        b = building_for(self.name, m, landmark)
 
         def make():
             self._check(m)
@@ -378,7 +378,7 @@ class LGNGrounder:
         return self._grid_cache.get(m, (landmark, grid), make)
 
     def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
-        b = m.building(obs.landmark)
+        b = building_for(self.name, m, obs.landmark)
 
         def make():
             return self._head(self._grid_pre(m, b.id, grid), obs.relation).reshape(grid.shape).astype(np.float32)
@@ -390,7 +390,7 @@ class LGNGrounder:
         the map encoder, then the head per relation), so that each later ``likelihood`` about it
         is a cache lookup. ``should_stop()`` true between batches stops it (``Interrupted``),
         keeping what is finished."""
-        b = m.building(landmark)
+        b = building_for(self.name, m, landmark)
         self._grid_pre(m, b.id, grid, should_stop)
         for r in RELATIONS:
             if should_stop is not None and should_stop():
@@ -399,7 +399,7 @@ class LGNGrounder:
 
     def holds(self, m: Map, grid: Grid, landmark: str) -> bool:
         """Whether every relation's likelihood about ``landmark`` on ``grid`` is kept."""
-        b = m.building(landmark)
+        b = building_for(self.name, m, landmark)
         return all((m, (b.id, grid, r)) in self._lik_cache for r in RELATIONS)
 
     def capacity(self, grid: Grid) -> int:

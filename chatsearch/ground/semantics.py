@@ -16,6 +16,12 @@ distance, ``S = sqrt(area)/10`` the landmark's size in tens of metres; lengths i
   far edge of the nearest street.
 
 Every field is mixed with a lapse rate ``λ``: ``p = λ/2 + (1 - λ)·f``.
+
+Streets, intersections and places share these families and their parameters with the buildings
+(``geometry.StreetFeatures``, ``geometry.PointFeatures``): their footprints (a carriageway, a
+small disc) have no inside, so the ``k_in`` factor is left out, and "at" a street reaches over
+its pavement. Relations that mean nothing for a kind (``REFUSED``; for a place without a street
+near it ``STREET_SIDE``) raise ``RelationNotApplicable`` (``check_relation``) instead of giving a map.
 """
 
 from __future__ import annotations
@@ -25,8 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import expit
 
-from chatsearch.ground.geometry import COMPASS, LandmarkFeatures
+from chatsearch.errors import RelationNotApplicable
+from chatsearch.ground.geometry import COMPASS, PLACE_STREET_M, LandmarkFeatures, StreetFeatures, near_street
 from chatsearch.vocab import RELATIONS
+from chatsearch.world.types import Landmark, Map
 
 
 @dataclass(frozen=True)
@@ -94,15 +102,17 @@ def directional_uv(rel: str, f: LandmarkFeatures, front_mode: str) -> list[tuple
     raise KeyError(rel)
 
 
-def field(rel: str, f: LandmarkFeatures, params, front_mode: str = "entrance") -> np.ndarray:
+def field(rel: str, f: LandmarkFeatures | StreetFeatures, params, front_mode: str = "entrance") -> np.ndarray:
     """``p`` in (0, 1) for relation ``rel`` at the feature points, shape (N,)."""
     spec = SPECS[rel]
     p = np.asarray(params, dtype=float)
     lapse = p[-1]
     if spec.family == "distance":
         tau0, tau1, s, k_in, _ = p
-        g = expit((tau0 + tau1 * f.size / 10.0 - f.d_out) / s)
-        g = g * (1.0 - (1.0 - k_in) * expit(-f.signed / 0.5))
+        d = np.maximum(f.d_out - f.pavement, 0.0) if rel == "at" and f.pavement else f.d_out
+        g = expit((tau0 + tau1 * f.size / 10.0 - d) / s)
+        if f.interior:
+            g = g * (1.0 - (1.0 - k_in) * expit(-f.signed / 0.5))
     elif spec.family == "far":
         tau0, tau1, s, _ = p
         g = expit((f.d_out - tau0 - tau1 * f.size / 10.0) / s)
@@ -116,3 +126,45 @@ def field(rel: str, f: LandmarkFeatures, params, front_mode: str = "entrance") -
         if rel != "across from":
             g = g * (1.0 - expit(-f.signed / 0.5))  # not inside the landmark itself
     return lapse / 2.0 + (1.0 - lapse) * g
+
+
+# --- which relations apply to which kind of landmark --------------------------------------------
+_NO_SIDES = "it has no front or back"
+#: per kind, the relations that mean nothing for it, each with the reason it is refused
+REFUSED: dict[str, dict[str, str]] = {
+    "building": {},
+    "street": {"inside": "a street has no inside (at means on it)", "in front of": _NO_SIDES, "behind": _NO_SIDES,
+               "across from": "across needs a side of the street to start from: say across from a building "
+                              "or place beside it"},
+    "intersection": {"inside": "a corner is a point", "in front of": _NO_SIDES, "behind": _NO_SIDES,
+                     "across from": "a corner lies on both its streets, so there is no one street to be across"},
+    "place": {"inside": "a place is mapped as a point, with no outline to be inside"},
+}
+#: relations a place takes only with a street within ``PLACE_STREET_M``: its front faces that street
+STREET_SIDE = ("in front of", "behind", "across from")
+
+
+def refused(m: Map, landmark: Landmark) -> dict[str, str]:
+    """The relations that do not apply to ``landmark`` on ``m``, each with the reason."""
+    out = dict(REFUSED[landmark.kind])
+    if landmark.kind == "place" and near_street(m, landmark) is None:
+        out.update({r: f"there is no street within {PLACE_STREET_M:g} m of it to face or to be across"
+                    for r in STREET_SIDE})
+    return out
+
+
+def relations_for(m: Map, landmark: Landmark) -> tuple[str, ...]:
+    """The relations that apply to ``landmark`` on ``m``, in ``RELATIONS`` order."""
+    no = refused(m, landmark)
+    return tuple(r for r in RELATIONS if r not in no)
+
+
+def check_relation(relation: str, m: Map, landmark: Landmark) -> None:
+    """Raise ``RelationNotApplicable`` (one line, with the relations that do apply) when
+    ``relation`` means nothing for ``landmark``."""
+    no = refused(m, landmark)
+    if relation in no:
+        kind = landmark.kind
+        ok = ", ".join(r for r in RELATIONS if r not in no)
+        raise RelationNotApplicable(f"{relation!r} does not apply to a{'n' if kind[0] in 'aeiou' else ''} {kind} "
+                                    f"({landmark.id}): {no[relation]}; use {ok}")

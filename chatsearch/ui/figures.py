@@ -27,7 +27,8 @@ def _plt():
 
 
 def draw_map(ax, m: Map, highlight: str | None = None, labels: bool = True) -> None:
-    """Building outlines (numbered), roads and entrances on a matplotlib axis."""
+    """Building outlines (numbered), roads and entrances on a matplotlib axis; ``highlight`` (a
+    landmark id) in white: a building's outline, a street's centre line, a point's marker."""
     import shapely
 
     for r in m.roads:
@@ -44,6 +45,12 @@ def draw_map(ax, m: Map, highlight: str | None = None, labels: bool = True) -> N
             ax.text(p.x, p.y, str(b.number), color="white", fontsize=7, ha="center", va="center")
         for ex, ey in b.entrances:
             ax.plot(ex, ey, "o", ms=3, color="#ffd700")
+    if highlight and not any(b.id == highlight for b in m.buildings):
+        for part in shapely.get_parts(m.landmark(highlight).geometry):
+            if part.geom_type == "Point":
+                ax.plot(part.x, part.y, "o", ms=7, mfc="none", mec="white", mew=1.6)
+            else:
+                ax.plot(*part.xy, color="white", lw=1.6)
     ax.set_xlim(m.bounds[0], m.bounds[2])
     ax.set_ylim(m.bounds[1], m.bounds[3])
     ax.set_aspect("equal")

@@ -9,7 +9,8 @@ rows as a glyph, explained by the legend.
 
 On a heatmap the heat ramp (black, red, orange, yellow) is used by nothing else: building
 outlines are one blue, entrances magenta, roads grey the heat under them and camera views tint
-it cyan, and the legend shows each of them.
+it cyan, and the legend shows each of them. The highlighted landmark is white: a building's
+outline, a street's centre line, the point of an intersection or place.
 """
 
 from __future__ import annotations
@@ -26,8 +27,10 @@ from rich.text import Text
 from chatsearch.world.raster import building_index, static_layers
 from chatsearch.world.types import Grid, Map
 
-EMPTY, ROAD, BUILDING, ENTRANCE = 0, 1, 2, 3
-GLYPHS = {EMPTY: " ", ROAD: ".", BUILDING: "#", ENTRANCE: "e"}
+EMPTY, ROAD, BUILDING, ENTRANCE, LANDMARK = 0, 1, 2, 3, 4
+GLYPHS = {EMPTY: " ", ROAD: ".", BUILDING: "#", ENTRANCE: "e", LANDMARK: "o"}
+HIGHLIGHT_COLOUR = "#ffffff"
+STREET_GLYPH = "="  # a highlighted street's centre line without colour (a point is "o")
 BG = "#1c1c1c"
 ROAD_COLOUR = "#6c6c6c"
 ENTRANCE_COLOUR = "#ffd700"
@@ -87,7 +90,8 @@ class MapView:
     With ``heat`` (an [H, W] array on ``heat_grid``, row 0 south) the map becomes a heatmap:
     every cell shows its value scaled by ``heat_max`` (default the larger of the array's maximum
     and ``heat_floor``, so a flat belief is drawn flat and dark, not at full heat), buildings are
-    drawn as outlines with their numbers, ``highlight`` (a building id) in white."""
+    drawn as outlines with their numbers, ``highlight`` (a landmark id: a building's outline,
+    a street's centre line, an intersection's or place's point) in white."""
 
     def __init__(self, m: Map, max_width: int | None = None, title: bool = True, heat: np.ndarray | None = None,
                  heat_grid: Grid | None = None, heat_max: float | None = None, highlight: str | None = None,
@@ -180,6 +184,22 @@ class MapView:
         cls[ent > 0] = ENTRANCE
         return cls, idx
 
+    def _highlighted(self):
+        """The highlighted landmark when it is not a building (drawn as ``LANDMARK`` cells), else None."""
+        if not self.highlight or any(b.id == self.highlight for b in self.map.buildings):
+            return None
+        return self.map.landmark(self.highlight)
+
+    def highlight_mask(self, grid: Grid) -> np.ndarray | None:
+        """bool [H, W]: the display cells on a highlighted street's centre line (every cell it
+        crosses) or within a cell of an intersection's or place's point(s); None for a building."""
+        lm = self._highlighted()
+        if lm is None:
+            return None
+        X, Y = grid.centers()
+        d = shapely.distance(lm.geometry, shapely.points(X.ravel(), Y.ravel())).reshape(grid.shape)
+        return d <= grid.cell * (0.71 if lm.kind == "street" else 1.0)
+
     def labels(self, grid: Grid, rows: int) -> dict[tuple[int, int], str]:
         """Building numbers placed at each footprint's representative point (character coords),
         skipping any that would overwrite another label."""
@@ -254,6 +274,10 @@ class MapView:
         (``ui/console.py``) both draw from it."""
         grid, rows = self.layout(cols)
         cls, idx = self.classes(grid)
+        on_landmark = self.highlight_mask(grid)
+        if on_landmark is not None:
+            cls[on_landmark] = LANDMARK
+        hl_glyph = STREET_GLYPH if on_landmark is not None and self._highlighted().kind == "street" else GLYPHS[LANDMARK]
         heat = self.sampled_heat(grid)
         labels = self.labels(grid, rows)
         marks = self.mark_cells(grid, rows)
@@ -262,7 +286,7 @@ class MapView:
             marks = {**named, **marks}
         shade = self.sampled_shade(grid)
         hl = None
-        if self.highlight:
+        if self.highlight and on_landmark is None:
             hl = 1 + next(i for i, b in enumerate(self.map.buildings) if b.id == self.highlight)
         cgrid = self._colour_grid(cls, idx, heat, shade, hl) if colour else None
         out = []
@@ -285,6 +309,8 @@ class MapView:
                 top, bot = int(cls[north, c]), int(cls[south, c])
                 if mark:
                     ch = mark[0]
+                elif LANDMARK in (top, bot) and not label:
+                    ch = hl_glyph
                 elif heat is not None:
                     if label or max(top, bot) == BUILDING:
                         ch = label or "#"
@@ -317,7 +343,8 @@ class MapView:
             out = np.where(cls == BUILDING, bcol, out)
             out = np.where(cls == ENTRANCE, ENTRANCE_COLOUR, out)
         if hl is not None:
-            out = np.where((cls == BUILDING) & (idx == hl), "#ffffff", out)
+            out = np.where((cls == BUILDING) & (idx == hl), HIGHLIGHT_COLOUR, out)
+        out = np.where(cls == LANDMARK, HIGHLIGHT_COLOUR, out)
         if shade is not None:
             tint = shade & (cls != BUILDING)
             if tint.any():
@@ -378,6 +405,13 @@ class MapView:
             legend.append("  ", Style(bgcolor=ENTRANCE_COLOUR)).append(" entrance")
         else:
             legend = Text("legend: # building (number = id)   . road   e entrance")
+        lm = self._highlighted()
+        if lm is not None:
+            what = f"{lm.id} ({'street centre line' if lm.kind == 'street' else lm.kind})"
+            if colour:
+                legend.append("  ").append("  ", Style(bgcolor=HIGHLIGHT_COLOUR)).append(f" {what}")
+            else:
+                legend.append(f"   {STREET_GLYPH if lm.kind == 'street' else GLYPHS[LANDMARK]} {what}")
         return [legend] + self._landmark_legend(colour) + ([Text(self.legend_extra)] if self.legend_extra else [])
 
     def _landmark_legend(self, colour: bool) -> list[Text]:
