@@ -229,6 +229,8 @@ class SearchSession:
         self.ask, self.ask_score, self.ask_threshold = ask, ask_score, ask_threshold
         self._chooser = None
         self._places = None
+        self._expert = None  # the expert that grounds the kinds of landmark the session's grounder does not take
+        self._refused: set[str] = set()  # kinds the session's grounder refused (KindNotSupported)
         self.world = world or World(scenario, detector)
         self.ctx = ParseContext.from_map(self.world.map, (target,))
         self.log = log
@@ -488,10 +490,57 @@ class SearchSession:
             return True
         return False
 
-    def _fuse(self, text: str, obs: list[Observation], reply: bool = False, unseen: bool = False) -> None:
+    # -- grounding: the expert takes the kinds of landmark the session's grounder does not ---------
+    def expert(self):
+        """The expert grounder that grounds streets, corners and places for a grounder taking
+        buildings only (the console's stand-in's own expert, else the fitted one)."""
+        if self._expert is None:
+            e = getattr(self.grounder, "expert", None)
+            if e is None or not hasattr(e, "likelihood"):
+                from chatsearch.ground.expert import ExpertGrounder
+
+                e = ExpertGrounder.load()
+            self._expert = e
+        return self._expert
+
+    def landmark_kind(self, landmark: str) -> str | None:
+        """The kind of landmark ``landmark`` is on this map (None when the map has no such one)."""
+        from chatsearch.vocab import is_building_id
+
+        if is_building_id(landmark):
+            return "building"
+        try:
+            return self.world.map.landmark(landmark).kind
+        except ChatsearchError:
+            return None
+
+    def expert_grounds(self, o: Observation) -> str | None:
+        """The landmark's kind when the expert grounds ``o`` in place of the session's grounder
+        (a street, corner or place for a grounder that takes buildings only), else None."""
+        from chatsearch.ground.base import grounds_kind
+
+        kind = self.landmark_kind(o.landmark)
+        if kind is None or kind == "building" or getattr(self.grounder, "name", "") == "expert":
+            return None
+        return kind if kind in self._refused or not grounds_kind(self.grounder, kind) else None
+
+    def likelihood(self, o: Observation) -> np.ndarray:
+        """The likelihood of ``o`` over the grid (negation applied): the session's grounder's,
+        or the expert's for a kind of landmark it does not take (``expert_grounds``)."""
+        from chatsearch.errors import KindNotSupported
         from chatsearch.ground.base import observation_likelihood
 
-        Ls = [observation_likelihood(self.grounder, o, self.world.map, self.world.grid) for o in obs]
+        m, grid = self.world.map, self.world.grid
+        if self.expert_grounds(o):
+            return observation_likelihood(self.expert(), o, m, grid)
+        try:
+            return observation_likelihood(self.grounder, o, m, grid)
+        except KindNotSupported as e:  # a grounder that does not declare its kinds
+            self._refused.add(e.kind)
+            return observation_likelihood(self.expert(), o, m, grid)
+
+    def _fuse(self, text: str, obs: list[Observation], reply: bool = False, unseen: bool = False) -> None:
+        Ls = [self.likelihood(o) for o in obs]
         if unseen:
             from chatsearch.agent.questions import unseen_likelihood
 
@@ -510,15 +559,15 @@ class SearchSession:
         ``grounder`` (which becomes the session's) or the session's own, and recompute the
         belief: what a grounder that was standing in for another (the expert while FP-LGN loads)
         fused is then as if the other had fused it. Returns the number of sentences grounded again."""
-        from chatsearch.ground.base import observation_likelihood
         from chatsearch.agent.questions import unseen_likelihood
 
         if grounder is not None:
             self.grounder = grounder
+            self._refused = set()
         todo = [x for x in self.sentences
                 if landmarks is None or any(o.landmark in landmarks for o in x.observations)]
         for x in todo:
-            Ls = [observation_likelihood(self.grounder, o, self.world.map, self.world.grid) for o in x.observations]
+            Ls = [self.likelihood(o) for o in x.observations]
             if x.unseen:
                 Ls.append(unseen_likelihood(self.world.camera_views, self.world.grid.shape))
             with np.errstate(divide="ignore"):

@@ -48,6 +48,13 @@ def building_for(grounder: str, m: Map, name: str) -> Building:
         raise KindNotSupported(grounder, e.name, e.kind, e.landmark_id) from None
 
 
+def grounds_kind(g, kind: str) -> bool:
+    """Whether grounder ``g`` takes landmarks of ``kind``: its ``kinds`` where it declares them,
+    else every kind (one that does not raises ``KindNotSupported`` when asked)."""
+    kinds = getattr(g, "kinds", None)
+    return kinds is None or kind in kinds
+
+
 def clip(p: np.ndarray) -> np.ndarray:
     return np.clip(p, P_MIN, 1.0 - P_MIN)
 

@@ -16,6 +16,7 @@ class ChanceGrounder:
     """Uniform random likelihoods, one independent draw per point (seeded)."""
 
     name = "chance"
+    kinds = ("building", "street", "intersection", "place")
 
     def __init__(self, seed: int = 0):
         self.seed = seed

@@ -41,6 +41,7 @@ class ExpertGrounder:
     """Rule-based likelihoods; ``params`` maps each relation to its parameter vector."""
 
     name = "expert"
+    kinds = ("building", "street", "intersection", "place")  #: every kind of landmark (``LANDMARK_KINDS``)
     #: landmarks whose grid features stay cached (about 1 MB each on a 200 m map at 1 m cells)
     CACHE_LANDMARKS = 64
 

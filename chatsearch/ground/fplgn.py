@@ -246,6 +246,7 @@ class LGNGrounder:
     """A trained FP-LGN or C-LGN as a grounder (CPU, eval mode, no gradients), averaging its
     logits over ``views`` dihedral views (1: the map as it is)."""
 
+    kinds = ("building",)  #: another kind raises ``KindNotSupported``
     CACHE_PYRAMIDS = 16
     CACHE_GRIDS = 2
     #: bytes of finished likelihood grids kept (float32, one per landmark and relation): on a

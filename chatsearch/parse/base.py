@@ -31,14 +31,31 @@ class ParseContext:
     targets: tuple[str, ...] = DEFAULT_TARGETS
     aliases: dict = field(default_factory=dict, compare=False, hash=False)  # alias -> canonical id
     last_landmark: str | None = field(default=None, compare=False, hash=False)  # what "it" / "there" may mean
+    kinds: dict = field(default_factory=dict, compare=False, hash=False)  # canonical id -> landmark kind
 
     @classmethod
-    def from_map(cls, m, targets=DEFAULT_TARGETS) -> "ParseContext":
-        names = m.landmark_names()
-        return cls(tuple(names), tuple(targets), {k: v for k, v in names.items() if k != v})
+    def from_map(cls, m, targets=DEFAULT_TARGETS, kinds=None) -> "ParseContext":
+        """Every name of every kind of landmark on ``m`` (``Map.all_landmark_names``: building ids,
+        OSM names and aliases, streets, the phrasings of each corner, places), each with its
+        canonical id; ``kinds=("building",)`` offers the buildings' ids and OSM names only
+        (``Map.landmark_names``)."""
+        if kinds is not None and tuple(kinds) == ("building",):
+            names = m.landmark_names()
+            kind_of = {v: "building" for v in names.values()}
+        else:
+            names = {k: v for k, v in m.all_landmark_names().items()}
+            kind_of = {lm.id: lm.kind for lm in m.landmarks()}
+            if kinds is not None:
+                names = {k: v for k, v in names.items() if kind_of.get(v) in tuple(kinds)}
+        return cls(tuple(names), tuple(targets), {k: v for k, v in names.items() if k != v},
+                   kinds={v: kind_of.get(v, "building") for v in names.values()})
 
     def canonical(self, name: str) -> str:
         return self.aliases.get(name, name)
+
+    def kind(self, name: str) -> str:
+        """The kind of landmark a name (or canonical id) is: ``building`` unless the map said otherwise."""
+        return self.kinds.get(self.canonical(name), "building")
 
     def canonical_observations(self, obs) -> list[Observation]:
         """``obs`` with every landmark alias replaced by its canonical id (``building 5``)."""

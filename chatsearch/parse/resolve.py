@@ -274,7 +274,9 @@ def _intersection(raw: str, mw: list[str], named: list[str]):
     corners = [x for x in named if " & " in x]
     if not corners:
         return None
-    parts = re.split(r"\s*(?:\band\b|&|/|\+)\s*", raw.lower())
+    bare = re.sub(r"^(?:the\s+)?(?:street\s+)?(?:corner|intersection|junction|crossing|crossroads)\s+(?:of\s+)?", "",
+                  raw.lower().strip())  # "the corner of 6th and lavaca"
+    parts = re.split(r"\s*(?:\band\b|&|/|\+)\s*", bare)
     cands = []
     if len(parts) == 2 and all(parts):
         pa, pb = fold(parts[0]), fold(parts[1])

@@ -6,7 +6,9 @@ Per sentence: normalise; apply corrections ("building 4, sorry, I mean 5" keeps 
 clauses at "but", "and", ";", ","; in each clause find the longest relation phrase, a landmark
 (``building N``, a known name, or a pronoun for the last landmark), a target and negation
 ("not", "no", "never", "nowhere near", "I do not see ..."). A clause with a relation but no
-landmark of its own uses the last one; one with neither says nothing.
+landmark of its own uses the last one; one with neither says nothing. A name the split would
+cut (a corner, "a and b"; a name with a comma) is found before splitting; "on" before a street,
+corner or place (never a building) reads as "at".
 """
 
 from __future__ import annotations
@@ -30,6 +32,33 @@ EMPTY_RE = re.compile(r"\b(?:is|are|looks|seems|was)\s+(?:empty|clear)\b")
 PRONOUNS = {"it", "there", "that", "that one", "this one", "the same building", "the building", "same building"}
 BUILDING_RE = re.compile(r"\bbuilding (\d+)\b")
 BARE_NUMBER_RE = re.compile(r"^(?:building )?(\d+)$")
+ON_RE = re.compile(r"\bon\b")  # "on Paasivuorenkatu": at a street, corner or place (never a building)
+HELD_RE = re.compile(r"\blmref(\d+)x\b")
+
+
+def _text_form(name: str) -> str:
+    """A name as ``normalize`` leaves it in a sentence (lower case, "&" and "/" as spaces,
+    punctuation spaced out), for finding it before the sentence is split into clauses."""
+    t = re.sub(r"[^\w\s'#.,;:!?-]", " ", name.lower())
+    t = re.sub(r"([,;:!?])", r" \1 ", t)
+    t = re.sub(r"\.(?=\s|$)", " . ", t)
+    return " ".join(t.split())
+
+
+def _hold_names(t: str, ctx: ParseContext) -> tuple[str, list[str]]:
+    """(text, held): each name the clause split would cut ("corner of a and b", "a and b",
+    "salon x, parturi") replaced by a token ``lmrefKx`` that stands for ``held[K]``."""
+    held: list[str] = []
+    forms = sorted(((_text_form(n), n) for n in ctx.landmarks if not n.startswith("building ")),
+                   key=lambda x: -len(x[0]))
+    for form, name in forms:
+        if not form or not (SPLIT_RE.search(form) or form != name):
+            continue
+        pat = re.compile(r"(?<![\w-])" + re.escape(form) + r"(?![\w-])")
+        if pat.search(t):
+            t = pat.sub(f"lmref{len(held)}x", t)
+            held.append(name)
+    return t, held
 
 
 def _find_name(clause: str, ctx: ParseContext) -> str | None:
@@ -57,6 +86,7 @@ class RuleParser:
         check_length(text)
         t = normalize(text, context.landmarks + context.targets)
         t = apply_corrections(t)
+        t, held = _hold_names(t, context)
         clauses = [c for c in SPLIT_RE.split(t) if c.strip()]
         out: list[Observation] = []
         last_lm: str | None = None
@@ -66,7 +96,7 @@ class RuleParser:
             if tgt:
                 target = tgt
             m = PHRASE_RE.search(c)
-            lm = self._landmark(c, context)
+            lm = self._landmark(c, context, held)
             if lm is None and m is not None:
                 after = c[m.end():].split()
                 if after and after[0] in ("it", "there", "that", "this", "the", "same", "one"):
@@ -78,9 +108,16 @@ class RuleParser:
                         self._unknown(" ".join(after[:4]), context)
                 elif after and after[0] not in KEYWORDS and re.match(r"[a-z]", after[0]):
                     self._unknown(" ".join(after[:4]), context)
+            if m is None and lm is not None and context.kind(lm) != "building" and ON_RE.search(c):
+                on = ON_RE.search(c)  # "it's on Paasivuorenkatu": at the street
+                out.append(Observation(target, "at", lm, bool(NEG_RE.search(c[:on.start()]) or
+                                                              EMPTY_RE.search(c[on.end():]))))
+                last_lm = lm
+                continue
             if m is None:
                 if lm is not None and out and re.fullmatch(r"(?:(?:not|nor|or)\s+)?(?:the\s+)?building \d+|"
-                                                           r"(?:(?:not|nor|or)\s+)?" + re.escape(lm), c.strip()):
+                                                           r"(?:(?:not|nor|or)\s+)?(?:the\s+)?(?:"
+                                                           + re.escape(lm) + r"|lmref\d+x)", c.strip()):
                     # "near building 3 and building 4": the landmark alone shares the last relation
                     prev = out[-1]
                     neg = prev.negated or bool(re.match(r"(not|nor)\b", c.strip()))
@@ -106,7 +143,7 @@ class RuleParser:
         raise UnknownLandmark(phrase, [c[0] for c in close])
 
     @staticmethod
-    def _landmark(clause: str, ctx: ParseContext) -> str | None:
+    def _landmark(clause: str, ctx: ParseContext, held=()) -> str | None:
         m = BUILDING_RE.search(clause)
         if m:
             lm = f"building {int(m.group(1))}"
@@ -115,6 +152,9 @@ class RuleParser:
                 close = process.extract(lm, ids, scorer=fuzz.ratio, limit=3)
                 raise UnknownLandmark(lm, [c[0] for c in close])
             return lm
+        h = HELD_RE.search(clause)
+        if h and int(h.group(1)) < len(held):
+            return held[int(h.group(1))]
         return _find_name(clause, ctx)
 
 

@@ -125,6 +125,11 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
             lm = SAME
         else:
             res = resolve(f.place, ctx.landmarks)
+            if isinstance(res, Ambiguous):  # names of one landmark ("a & b", "corner of a and b") are one
+                one: dict[str, str] = {}
+                for c in res.candidates:
+                    one.setdefault(ctx.canonical(c), c)
+                res = Resolved(next(iter(one.values()))) if len(one) == 1 else Ambiguous(res.phrase, tuple(one.values()))
             if isinstance(res, Reference):
                 lm = last or ctx.last_landmark
                 if lm is None:

@@ -246,7 +246,7 @@ class Speaker:
         if truth is None:
             return []
         if self.ctx is None:
-            self.ctx = self._ParseContext.from_map(world.map, (self.op.target,))
+            self.ctx = self._ParseContext.from_map(world.map, (self.op.target,), kinds=("building",))  # it names buildings only
         text = render(truth, self.op.rng)
         self.transcript.append(text)
         try:
@@ -313,7 +313,7 @@ class Asker:
 
         q, self.open = self.open, None
         if self.ctx is None:
-            self.ctx = ParseContext.from_map(world.map, (self.op.target,))
+            self.ctx = ParseContext.from_map(world.map, (self.op.target,), kinds=("building",))
         o = q.observation
         kind = self.op.answer(world, o)
         truth = [] if kind == "unsure" else [o if kind == "yes" else Observation(o.target, o.relation, o.landmark, True)]

@@ -4,7 +4,7 @@ and the robot moves while the screen follows it.
 ``ChatLoop.handle(line)`` does one line (a sentence or a /command) and prints to its console;
 ``run_script(lines)`` feeds it lines (``--script``, or stdin when it is not a terminal);
 ``run_interactive()`` reads them with prompt-toolkit on one line (history, completion of
-building names, relations and commands anywhere in the line; Ctrl-C cancels the line, Ctrl-D
+landmark names, relations and commands anywhere in the line; Ctrl-C cancels the line, Ctrl-D
 quits); the full-screen console (``ui/console.py``) drives the same loop from a worker thread.
 Nothing a user types can end the session except /quit and Ctrl-D: every error becomes a message.
 """
@@ -28,7 +28,8 @@ from chatsearch.vocab import RELATIONS
 HELP = """\
 Type where you think the bag is, e.g. "the bag is near building 3" or "it's
 not in front of building 8"; the robot fuses it and searches. Places by name
-work too ("behind the library"). A correction on its own line ("sorry, I meant
+work too ("behind the library"), and streets, corners and places ("on
+Paasivuorenkatu", "at the corner of A and B"), which the expert grounds. A correction on its own line ("sorry, I meant
 5") replaces the sentence before it. Questions, orders and remarks about
 others are never fused. Ask the robot: "where are you?", "where are you
 going?", "how long have you searched?", "did you check behind 4?", "where do
@@ -42,15 +43,23 @@ Commands:
   /why          show the likelihood of the last sentence as a heatmap
   /ask          let the robot ask its most useful question now
   /map          show the screen again
-  /landmarks    the places you can name (buildings and their names)
+  /landmarks    the places you can name (buildings, streets, corners, places)
   /relations    the relations the robot understands and the phrases for them
   /reset        start over (robot back at its start, flat belief)
   /help         this text
   /quit         leave (Ctrl-D too); the log keeps everything
-Keys: Tab completes building names, relations and commands anywhere in the
+Keys: Tab completes landmark names, relations and commands anywhere in the
 line; PageUp / PageDown scroll the transcript; Ctrl-C cancels the sentence
 being worked on (nothing fused) or stops the robot, never quits; Ctrl-D quits.
 """
+
+
+def why_highlight(observations) -> str | None:
+    """The landmark ``/why`` draws highlighted (in white): the sentence's first street, corner
+    or place; None for a sentence about buildings only (their outlines are drawn anyway)."""
+    from chatsearch.vocab import is_building_id
+
+    return next((o.landmark for o in observations if not is_building_id(o.landmark)), None)
 
 
 def clean_line(line: str) -> str:
@@ -193,12 +202,17 @@ class ChatLoop:
         if res.kind == "reply":
             self.reply(self.s.fuse(res))
             return
+        said = {}
         if res.observations:
             for o in res.observations:
+                said[o] = self.expert_note(o)
                 self.con.print(Text(f"  understood: target {o.target}, relation {o.relation!r}, landmark "
-                                    f"{o.landmark}, {'negated' if o.negated else 'positive'}",
+                                    f"{o.landmark}, {'negated' if o.negated else 'positive'}{said[o]}",
                                     style="green"))
         res = self.s.fuse(res)
+        for o in res.observations:  # a grounder that refused the kind only when asked
+            if not said.get(o) and self.expert_note(o):
+                self.con.print(Text(f"  {o.landmark}{self.expert_note(o)}", style="yellow"))
         if res.answer is not None:  # the operator asked: the robot answers, nothing is fused
             self.con.print(Text(f"robot: {res.answer}", style="bold magenta"))
             return
@@ -212,6 +226,12 @@ class ChatLoop:
             self.con.print("  (the correction replaces the previous sentence)")
         self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; {self.belief_brief(True)}")
         self.move(self.k)
+
+    def expert_note(self, o) -> str:
+        """" (street: grounded by the expert)" where the expert grounds ``o`` for a session
+        grounder that takes buildings only; "" otherwise."""
+        kind = getattr(self.s, "expert_grounds", lambda _o: None)(o)
+        return f" ({kind}: grounded by the expert)" if kind else ""
 
     def grounding_phase(self, obs) -> str:
         """"grounding building 6 (first time)": a landmark not grounded before costs more."""
@@ -232,8 +252,15 @@ class ChatLoop:
             c = b.footprint.centroid
             where = ("in the middle" if max(abs(c.x - mx) / m.width, abs(c.y - my) / m.height) < 0.15
                      else f"in the {compass(c.x - mx, c.y - my)}")
-            out.append(f"  {b.id}" + (f" ({b.name})" if getattr(b, "name", None) else "")
+            names = [n for n in (getattr(b, "name", None), *getattr(b, "aliases", ())) if n]
+            out.append(f"  {b.id}" + (f" ({', '.join(names)})" if names else "")
                        + f": {where} of the map, {len(b.entrances)} entrance(s)")
+        groups = [("streets", [s.name for s in m.streets]),
+                  ("corners", [" & ".join(x.streets) for x in m.intersections]),
+                  ("places", [f"{p.id} ({p.category})" for p in m.places])]
+        for title, names in groups:
+            if names:
+                out.append(f"{title}: " + ", ".join(names))
         return "\n".join(out)
 
     @staticmethod
@@ -289,7 +316,8 @@ class ChatLoop:
             if sent is None:
                 self.con.print("nothing fused yet: /why shows the likelihood of the last fused sentence")
             else:
-                self.con.print(self.screen(heat=L, caption=f"likelihood of {sent.text!r}: "
+                self.con.print(self.screen(heat=L, highlight=why_highlight(sent.observations),
+                                           caption=f"likelihood of {sent.text!r}: "
                                            + "; ".join(str(o) for o in sent.observations)))
         elif cmd == "/reset":
             s.reset()

@@ -1,5 +1,6 @@
 """Completion of the chat's input line: commands, relations (and the phrases that mean them),
-building ids and names and the target, for the words before the cursor anywhere in the line."""
+building ids, names and aliases, streets, corners ("corner of A and B"), places and the target,
+for the words before the cursor anywhere in the line."""
 
 from __future__ import annotations
 
@@ -14,7 +15,19 @@ COMMANDS = ("/run", "/step", "/undo", "/why", "/ask", "/map", "/landmarks", "/re
 def completion_phrases(session) -> list[str]:
     """Everything worth completing in ``session``, in natural order ("building 2" before "building 10")."""
     ctx = session.ctx
-    names = set(ctx.landmarks) | set(getattr(ctx, "aliases", {}) or {})
+    kinds = getattr(ctx, "kinds", {}) or {}
+    # building ids and names as the context holds them; a street, corner or place by its id, as
+    # the map spells it (the other phrasings of a corner are left out: one entry per corner)
+    names = {n for n in set(ctx.landmarks) | set(getattr(ctx, "aliases", {}) or {})
+             if kinds.get(ctx.canonical(n), "building") == "building"}
+    m = getattr(getattr(session, "world", None), "map", None)
+    if m is not None and hasattr(m, "landmarks"):
+        have = {n.lower() for n in names}
+        for lm in m.landmarks():
+            for n in ((lm.id,) if lm.kind == "intersection" else lm.names if lm.kind != "building" else ()):
+                if n.lower() not in have:
+                    have.add(n.lower())
+                    names.add(n)
 
     def natural(p: str):
         return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.lower())]

@@ -17,8 +17,8 @@ running ``ChatLoop`` (parse, ground, fuse, move) and publishing a ``Snapshot`` o
 after every change; the screen is drawn from the latest snapshot only, so drawing never touches
 the session while the worker changes it. Ctrl-C cancels the line in progress (nothing fused,
 nothing logged) or stops the robot; it never quits. Ctrl-D quits once the lines already typed
-are done (Ctrl-D again: at once). Tab completes building names, relations and commands anywhere
-in the line; PageUp / PageDown scroll the transcript.
+are done (Ctrl-D again: at once). Tab completes landmark names (buildings, streets, corners,
+places), relations and commands anywhere in the line; PageUp / PageDown scroll the transcript.
 
 The models load in the background: the parser first (the worker waits for it before the first
 line), then the learned grounder; until that is ready the fitted expert stands in for it (the
@@ -60,7 +60,10 @@ class StandIn:
     session grounds its sentences about them again. It keeps the learned grounder's name, so the
     log header and a resume name the grounder the session is for, and a resume (which grounds
     every sentence with the learned one) reaches the belief the console shows once nothing is
-    pending."""
+    pending. Streets, corners and places are always the expert's (the learned grounders take
+    buildings only): never pending, never learned, never a ``grounder_error``."""
+
+    kinds = ("building",)  #: the session grounds the other kinds with ``expert`` (``SearchSession.expert_grounds``)
 
     def __init__(self, name: str, expert):
         """``expert``: the expert grounder, or a callable making it (on first use, off the start)."""
@@ -99,6 +102,10 @@ class StandIn:
             return self._expert
 
     def likelihood(self, obs, m, grid):
+        from chatsearch.vocab import is_building_id
+
+        if not is_building_id(obs.landmark):  # a street, corner or place: the expert's, for good
+            return self.expert.likelihood(obs, m, grid)
         if self.learned is not None and obs.landmark in self.known:
             self.known.move_to_end(obs.landmark)
             return self.learned.likelihood(obs, m, grid)
@@ -107,8 +114,13 @@ class StandIn:
 
     def learn(self, landmark: str, m, grid, target: str = "bag", should_stop=None) -> None:
         """Ground ``landmark`` with the learned grounder (its first, costly call for it): every
-        relation where the grounder can keep them (``learn``), else its grid embedding."""
-        from chatsearch.vocab import Observation
+        relation where the grounder can keep them (``learn``), else its grid embedding. A
+        landmark that is no building is left to the expert."""
+        from chatsearch.vocab import Observation, is_building_id
+
+        if not is_building_id(landmark):
+            self.pending.discard(landmark)
+            return
 
         self.grid = grid
         if callable(getattr(self.learned, "learn", None)):
@@ -352,8 +364,10 @@ class ConsoleLoop(ChatLoop):
             if sent is None:
                 self.con.print("nothing fused yet: /why shows the likelihood of the last fused sentence")
             else:
+                from chatsearch.ui.chat import why_highlight
+
                 cap = f"likelihood of {sent.text!r}: " + "; ".join(str(o) for o in sent.observations)
-                self.view = (L, cap)
+                self.view = (L, cap, why_highlight(sent.observations))
                 self.con.print(f"the map shows the {cap}; the next line shows the belief again")
             return True
         return super().command(line)
@@ -580,7 +594,10 @@ class OperatorConsole:
         g.learned = learned
         for lm in self._warm_landmarks:
             g.remember(lm)
-        g.pending = {o.landmark for x in self.s.sentences for o in x.observations} - set(g.known)
+        from chatsearch.vocab import is_building_id
+
+        g.pending = {o.landmark for x in self.s.sentences for o in x.observations
+                     if is_building_id(o.landmark)} - set(g.known)
         self.sink.print(Text(f"grounder {g.name} is ready" + (f"; grounding {', '.join(sorted(g.pending))} with it "
                                                                "in the background" if g.pending else ""),
                              style="cyan"))
@@ -702,8 +719,8 @@ class OperatorConsole:
             return [("", "loading ...")]
         key = (snap.version, z.map_w, z.top, self.colour)
         if self._map_cache[0] != key:
-            heat, cap = snap.view if snap.view else (None, None)
-            scr = SearchScreen(snap, heat=heat, caption=None, describer=self.loop.describer)
+            heat, _cap, hl = snap.view if snap.view else (None, None, None)
+            scr = SearchScreen(snap, heat=heat, caption=None, describer=self.loop.describer, highlight=hl)
             con = render_console(z.map_w, self.colour)
             mv = scr.map_view(con, z.map_w, max_rows=z.top, legend=False)
             self._map_cache = (key, join_lines(cell_fragments(mv.cells(z.map_w, self.colour))))

@@ -96,8 +96,9 @@ class SearchScreen:
     e.g. for ``/why`` (the likelihood of the last sentence)."""
 
     def __init__(self, session, heat=None, caption: str | None = None, status: str | None = None,
-                 feed: list[str] | None = None, describer: Describer | None = None):
+                 feed: list[str] | None = None, describer: Describer | None = None, highlight: str | None = None):
         self.s, self.heat, self.caption, self.status = session, heat, caption, status
+        self.highlight = highlight  # a landmark id drawn in white (``MapView``)
         self.feed = camera_feed(session) if feed is None else feed
         self.describer = describer
 
@@ -132,7 +133,7 @@ class SearchScreen:
         heat = s.belief.posterior if self.heat is None else self.heat
         label = ("belief, low to high (flat: dark)" if self.heat is None else "likelihood 0 .. 1")
         return MapView(w.map, max_width=width, title=False, heat=heat, heat_grid=g,
-                       heat_max=None if self.heat is None else 1.0, marks=marks, shade=shade,
+                       heat_max=None if self.heat is None else 1.0, marks=marks, shade=shade, highlight=self.highlight,
                        legend_extra=mark_legend(console, numbered), caption=self.caption, max_rows=max_rows,
                        legend=legend, heat_floor=belief_floor(s) if self.heat is None else 0.0, heat_label=label)
 
