@@ -121,7 +121,7 @@ def test_grounder_grid_equals_points_and_is_cached():
 def test_grounder_learns_a_landmark_for_every_relation_within_its_budget():
     torch.manual_seed(0)
     g = LGNGrounder(build_lgn(TINY).eval())
-    g._lik_cache = MapLRU(1 << 20, max_bytes=2 * len(RELATIONS) * 8 * 40 * 40)  # room for two landmarks
+    g._lik_cache = MapLRU(1 << 20, max_bytes=2 * len(RELATIONS) * 4 * 40 * 40)  # room for two landmarks
     m = load_map()
     grid = Grid.for_map(m, 5.0)
     assert grid.shape == (40, 40) and not g.holds(m, grid, "building 3")
@@ -130,7 +130,7 @@ def test_grounder_learns_a_landmark_for_every_relation_within_its_budget():
     for r in ("behind", "far from"):  # what it keeps is what it computes
         kept = g.likelihood(Observation("bag", r, "building 3"), m, grid)
         fresh = g._head(g._grid_pre(m, "building 3", grid), r).reshape(grid.shape)
-        np.testing.assert_array_equal(kept, fresh)
+        np.testing.assert_allclose(kept, fresh, rtol=1e-7, atol=0)  # kept as float32
         kept[:] = 0  # a copy: the cache keeps its own
     assert g.likelihood(Observation("bag", "far from", "building 3"), m, grid).max() > 0
     g.learn(m, grid, "building 4")

@@ -206,7 +206,7 @@ class _Sentence:
     text: str
     observations: list[Observation]
     log_l: np.ndarray  # log of the epsilon-mixed joint likelihood
-    raw: np.ndarray    # the grounder's joint likelihood (negation applied), for /why
+    raw: np.ndarray    # the grounder's joint likelihood (negation applied), float32, for /why and answers
     reply: bool = False  # a reply to the robot's question, not a sentence of the operator's own
     unseen: bool = False  # a "not sure": the target is in no camera's view (questions.py)
 
@@ -551,7 +551,7 @@ class SearchSession:
         self.belief.update(mixed)  # raises ZeroEvidence before anything changes
         with np.errstate(divide="ignore"):
             log_l = np.log(mixed)
-        self.sentences.append(_Sentence(text, obs, log_l, np.prod(Ls, axis=0), reply, unseen))
+        self.sentences.append(_Sentence(text, obs, log_l, np.prod(Ls, axis=0).astype(np.float32), reply, unseen))
         self._replan = True
 
     def reground(self, grounder=None, landmarks=None) -> int:
@@ -572,7 +572,7 @@ class SearchSession:
                 Ls.append(unseen_likelihood(self.world.camera_views, self.world.grid.shape))
             with np.errstate(divide="ignore"):
                 x.log_l = np.log(human_likelihood(Ls, self.epsilon))
-            x.raw = np.prod(Ls, axis=0)
+            x.raw = np.prod(Ls, axis=0).astype(np.float32)
         if todo:
             self._recompute()
         return len(todo)

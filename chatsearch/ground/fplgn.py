@@ -249,9 +249,10 @@ class LGNGrounder:
     kinds = ("building",)  #: another kind raises ``KindNotSupported``
     CACHE_PYRAMIDS = 16
     CACHE_GRIDS = 2
-    #: bytes of finished likelihood grids kept (one per landmark and relation, float64 as
-    #: computed): on a 200 m map at 1 m cells 4.5 MB a landmark with all 14 relations, so 59
-    CACHE_LIKELIHOOD_BYTES = 256 * 2 ** 20
+    #: bytes of finished likelihood grids kept (one per landmark and relation, float32: within a
+    #: few 1e-8 of the float64 computed): on a 200 m map at 1 m cells 2.2 MB a landmark with all
+    #: 14 relations; 128 MB holds 59 landmarks
+    CACHE_LIKELIHOOD_BYTES = 128 * 2 ** 20
 
     def __init__(self, net: LGN, meta: dict | None = None, threads: int | None = None, views: int = DEFAULT_VIEWS):
         if views not in (1, 2, 4, 8):
@@ -266,7 +267,7 @@ class LGNGrounder:
         self.path: Path | None = None
         # per landmark: the feature pyramids (about 5 MB each with 4 views), the full-grid head
         # inputs (about 80 MB each with 4 views on a 200 m map at 1 m cells) and, per landmark
-        # and relation, the finished likelihood grid (320 kB there)
+        # and relation, the finished likelihood grid (160 kB there)
         self._pyramid_cache = MapLRU(self.CACHE_PYRAMIDS)
         self._grid_cache = MapLRU(self.CACHE_GRIDS)
         self._lik_cache = MapLRU(1 << 20, max_bytes=self.CACHE_LIKELIHOOD_BYTES)
@@ -382,9 +383,9 @@ class LGNGrounder:
         b = building_for(self.name, m, obs.landmark)
 
         def make():
-            return self._head(self._grid_pre(m, b.id, grid), obs.relation).reshape(grid.shape)
+            return self._head(self._grid_pre(m, b.id, grid), obs.relation).reshape(grid.shape).astype(np.float32)
 
-        return self._lik_cache.get(m, (b.id, grid, obs.relation), make).copy()
+        return self._lik_cache.get(m, (b.id, grid, obs.relation), make).astype(np.float64)
 
     def learn(self, m: Map, grid: Grid, landmark: str, should_stop=None) -> None:
         """Compute and keep ``landmark``'s likelihood for every relation on ``grid`` (one pass of
@@ -405,7 +406,7 @@ class LGNGrounder:
 
     def capacity(self, grid: Grid) -> int:
         """How many landmarks' likelihoods (every relation) the cache keeps on ``grid``."""
-        return max(1, self.CACHE_LIKELIHOOD_BYTES // (len(RELATIONS) * 8 * grid.shape[0] * grid.shape[1]))
+        return max(1, self.CACHE_LIKELIHOOD_BYTES // (len(RELATIONS) * 4 * grid.shape[0] * grid.shape[1]))
 
     def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
         return self._head(self._map_pre(m, landmark, np.asarray(x, float), np.asarray(y, float)), relation)
