@@ -125,7 +125,8 @@ def test_the_stand_in_is_replaced_and_the_belief_grounded_again(logged):
     text = transcript(con)
     assert "grounder half is ready; grounding building 3, building 5 with it" in text
     assert "half has grounded building 5: 1 sentence(s) about it grounded again; most likely:" in text
-    assert con.snap.grounder.name == "half" and read_log(log)[0]["grounder"] == "half"
+    assert wait_for(lambda: con.snap.grounder.name == "half")  # the next snapshot, published after the line
+    assert read_log(log)[0]["grounder"] == "half"
     con.submit("it is behind building 7")  # a landmark it has not grounded: the expert's, then refined
     assert wait_for(lambda: "half has grounded building 7" in transcript(con) and not s.grounder.pending)
     assert "the expert's likelihood for building 7 until half has grounded it" in transcript(con)
