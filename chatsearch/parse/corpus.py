@@ -265,6 +265,17 @@ OPENERS = ("",) * 36 + ("ok ", "ok so ", "um ", "uh ", "hey ", "update: ", "copy
            "unit 2 to base, ", "base, ")
 CLOSERS = ("",) * 20 + (".",) * 8 + ("!", " over", ", over", " lol", " i think", " pls check", " asap", "...",
            " - over", " thanks", " 👍", " !!", " maybe", ", copy?")
+#: what people add after a place that names no other place (times, headings, states)
+AFTER_PLACE = (" now", " just now", " a minute ago", " 5 min ago", " earlier", " last i saw", " heading north",
+               " heading south", " moving east", " going west", " heading away", " right now", " again", " atm",
+               " as of now", " for a while now", " on foot", " walking slowly", " not moving", " at the moment")
+#: things near a target that are not the target, with what people add to say so
+NOT_OURS = (", not ours", ", not our guy", ", he hasn't seen anything", ", different one", ", not the one we want",
+            ", just fyi", ", ignore it", ", wrong one", "", "", "")
+DISTRACTORS = ("a police car", "a van", "a taxi", "an ambulance", "a delivery truck", "a man in a yellow vest",
+               "a woman with a pram", "a guard", "a security guard", "some tourists", "a cyclist", "a kid on a scooter",
+               "a street sweeper", "the mail van", "a dog walker", "a bus", "a black suv", "another robot",
+               "a man with a backpack", "a woman with a suitcase", "a stray dog", "someone with a bike")
 JOIN_POS = (" and ", ", and ", " but also ", ", ", " and also ", "; ", " plus ", ". also ", " while ", " whereas ", " and ")
 JOIN_CONTRAST = (" but ", ", but ", " though ", " however ", ". but ", " - ", " yet ")
 
@@ -579,14 +590,14 @@ class Gen:
         places = make_places(r)
         targets, calls = make_targets(r)
         x = r.random()
-        if x < 0.2:  # the short plain lines people type most: "dog beside 2", "it's not inside tesco"
+        if x < 0.16:  # the short plain lines people type most: "dog beside 2", "it's not inside tesco"
             text, facts = self.short(places, targets, calls)
             kind, cat = "observation", "short"
-        elif x < 0.28:
+        elif x < 0.22:
             text, facts = self.crowd(places, targets, calls)
             kind, cat = "observation", "crowd"
             text = text + r.choice(CLOSERS)
-        elif x < 0.53:
+        elif x < 0.40:
             o = self.observation(places, targets, calls)
             if o is None:
                 return None
@@ -595,21 +606,43 @@ class Gen:
             kind, cat = "observation", "observation"
             if r.random() < 0.12:  # a correction inside the line
                 text, facts, cat = self.inline_correction(places, targets, calls)
-        elif x < 0.62:
+        elif x < 0.50:  # both targets, each with its own facts
+            if len(targets) < 2:
+                o = r.choice([t for t in TARGET_WORDS if t not in targets])
+                targets = targets + [o]
+                calls = {**calls, o: list(TARGET_WORDS[o]) + [TARGET_WORDS[o][0].removeprefix("the ")]}
+            o = self.two_targets(places, targets, calls)
+            if o is None:
+                return None
+            text, facts = o
+            text = r.choice(OPENERS) + text + r.choice(CLOSERS)
+            kind, cat = "observation", "two-targets"
+        elif x < 0.53:
+            text, facts, kind, cat = *self.nested_unknown(places, targets, calls), "observation", "unknown"
+        elif x < 0.56:
+            text, facts, kind, cat = *self.self_fix(places, targets, calls), "observation", "inline-correction"
+        elif x < 0.60:
+            text, facts, kind, cat = *self.searched_here(places, targets, calls), "observation", "negation"
+        elif x < 0.65:
+            text, facts, kind, cat = *self.distractor(places, targets, calls), "other", "other"
+        elif x < 0.73:
             text, facts, kind, cat = *self.question(places, targets, calls), "question", "question"
-        elif x < 0.72:
+        elif x < 0.81:
             text, facts, kind, cat = *self.command(places, targets, calls), "command", "command"
-        elif x < 0.82:
+        elif x < 0.88:
             text, facts, kind, cat = *self.other(places, targets, calls), "other", "other"
-        elif x < 0.9:
+        elif x < 0.94:
             c = self.standalone_correction(places, targets, calls)
             if c is None:
                 return None
             (text, facts), kind, cat = c, "correction", "correction"
-        elif x < 0.95:
+        elif x < 0.97:
             text, facts, kind, cat = *self.unknown_mix(places, targets, calls), "observation", "unknown"
         else:
             text, facts, kind, cat = *self.nothing(targets, calls), "observation", "empty"
+        if kind == "observation" and facts and r.random() < 0.05:  # a request after a report is still a report
+            text += r.choice((", can you check it", ", go check", ", pls check", ", check it out", ", can you confirm?",
+                              ", robot go look", ". send the robot"))
         if text is None:
             return None
         protect = set(w for f in facts for w in f.rsplit(" @ ", 1)[-1].split())
@@ -637,18 +670,26 @@ class Gen:
         sp = p.say(r)
         rel, ph = self.relation(p)
         neg = r.random() < 0.3
-        if neg and rel == "far from":
+        if neg and (rel == "far from" or ph == "not far from"):
             rel, ph = "near", "near"
         if neg:
             form = r.choice(("{t} is not {ph} {p}", "{t} isn't {ph} {p}", "{t}'s not {ph} {p}", "{pr} isn't {ph} {p}",
                              "{pr}'s not {ph} {p}", "not {ph} {p}", "no {tb} {ph} {p}", "{t} not {ph} {p}",
-                             "{pr} is not {ph} {p}", "{tb} isnt {ph} {p}"))
+                             "{pr} is not {ph} {p}", "{tb} isnt {ph} {p}", "{tb} nt {ph} {p}", "not {ph} {p}, checked",
+                             "{tb} not {ph} {p}, chekd", "not {ph} {p}, checked inside", "{t} is not {ph} {p}, staff checked"))
         else:
             form = r.choice(("{t} is {ph} {p}", "{t}'s {ph} {p}", "{tb} {ph} {p}", "{pr}'s {ph} {p}", "{pr} is {ph} {p}",
                              "{ph} {p}", "{t} {ph} {p}", "{tb} is {ph} {p}", "prob {ph} {p}", "{pr}s {ph} {p}",
                              "{t} was {ph} {p}", "{t} is {ph} {p} i think", "{t} is right {ph} {p}",
                              "{pr} is {ph} {p} now", "{t} is standing {ph} {p}", "{t} is sitting {ph} {p}"))
+        if r.random() < 0.1:  # "backpack sw of building 4": two facts
+            word = r.choice(list(COMPASS_PAIRS))
+            ph = r.choice((f"{word} of", f"{word} of", f"to the {word} of", f"{word} from"))
+            text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, p=sp)
+            return text, [fact(tgt, c, neg, span_of(sp)) for c in COMPASS_PAIRS[word]]
         text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, p=sp)
+        if r.random() < 0.12:
+            text += r.choice(AFTER_PLACE)
         return text, [fact(tgt, rel, neg, span_of(sp))]
 
     def crowd(self, places, targets, calls):
@@ -779,7 +820,8 @@ class Gen:
                              "how far are you from {p}?", "is {ph} {p} clear?", "why aren't you going {ph} {p}?",
                              "do you think it's {ph} {p}?", "should we look {ph} {p}?", "did anyone check {p}?",
                              "is anyone {ph} {p}?", "{ph} {p}? or not?", "{p}?", "still {ph} {p}?",
-                             "is {t} still {ph} {p}?")).format(ph=ph, p=sp, t=tsay)
+                             "is {t} still {ph} {p}?", "{tb} {ph} {p}??", "{t} {ph} {p}?", "{p}??", "{ph} {p}??")).format(
+                ph=ph, p=sp, t=tsay, tb=tsay.removeprefix("the "))
             facts = [fact(tgt, rel, False, span_of(sp))] if "you" not in text.split()[:2] or "did you" in text or "have you" in text \
                 else []
             if any(w in text for w in ("are you", "how far are you", "why aren't")):
@@ -860,6 +902,204 @@ class Gen:
             text = f"{r.choice(HEDGES)}it's {ph2} {su} {r.choice(('and', ',', 'and also', 'kind of'))} {ph} {sp}"
             facts = [fact(tgt, rel2, False, span_of(su)), fact(tgt, rel, False, span_of(sp))]
         return text, facts
+
+    # -- lines with several facts, as people write them ---------------------------------------------
+    def _fact_text(self, tgt, tsay, places, neg, pron, street_first=False, named=False):
+        """(text, facts) of one target's facts: a clause, or "on <street> <relation> <place>";
+        ``named``: the target is said in so many words (a second target always is)."""
+        r = self.r
+        streets = [p for p in places if p.kind == "street"]
+        if streets and (street_first or r.random() < 0.3):
+            st = r.choice(streets)
+            ss = st.say(r)
+            lead = r.choice(("on", "on", "parked on", "walking on", "along", "down on", "sitting on", "out on"))
+            rel0 = "next to" if lead == "along" else "at"
+            head = r.choice(("{t} is {l} {s}", "{t} {l} {s}", "{t}'s {l} {s}", "{t} was {l} {s}")
+                            + (() if named else ("{l} {s}",))).format(t=tsay, l=lead, s=ss)
+            facts = [fact(tgt, rel0, False, span_of(ss))]
+            if r.random() < 0.65:
+                p = self.place([q for q in places if q is not st], 0.1)
+                rel, ph = self.relation(p)
+                if rel == "far from":
+                    rel, ph = "near", "near"
+                sp = p.say(r)
+                if span_of(sp) == span_of(ss):
+                    return head, facts
+                head += r.choice((" ", ", ", " ", ", just ", " right ", " and ")) + f"{ph} {sp}"
+                facts.append(fact(tgt, rel, False, span_of(sp)))
+            elif r.random() < 0.5:
+                head += r.choice(AFTER_PLACE)
+            return head, facts
+        c = self.clause(tgt, tsay, places, neg, True, pron)
+        if c is None or (named and tsay not in c[0]):
+            return None
+        return c
+
+    def two_targets(self, places, targets, calls):
+        """Both targets of the scenario in one line, each with its own facts."""
+        r = self.r
+        a, b = targets[0], targets[1]
+        if r.random() < 0.4:
+            a, b = b, a
+        asay, bsay = r.choice(calls[a]), r.choice(calls[b])
+        if bsay in ("him", "her"):
+            bsay = calls[b][0]
+        if asay in ("him", "her"):
+            asay = calls[a][0]
+        apron = r.choice(("he", "she", "they")) if a in ("person", "child") else "it"
+        k = r.random()
+        if k < 0.45:  # "A is on X near Y while B is behind Z"
+            fa = self._fact_text(a, asay, places, r.random() < 0.25, apron)
+            fb = self._fact_text(b, bsay, places, r.random() < 0.25, bsay, named=True)
+            if fa is None or fb is None:
+                return None
+            join = r.choice((" while ", " whereas ", ", and ", " and ", ". ", "; ", " but ", ", ", ". and ",
+                             " and then ", ", meanwhile ", ". also "))
+            return fa[0] + join + fb[0], fa[1] + fb[1]
+        p = self.place(places, 0.0)
+        rel, ph = self.relation(p)
+        if rel == "far from":
+            rel, ph = "near", "near"
+        sp = p.say(r)
+        q = self.place([x for x in places if x is not p], 0.05)
+        rel2, ph2 = self.relation(q)
+        if rel2 == "far from":
+            rel2, ph2 = "near", "near"
+        sq = q.say(r)
+        if span_of(sq) == span_of(sp):
+            return None
+        P, Q = span_of(sp), span_of(sq)
+        if k < 0.6:  # "A at X, B not there, B is inside Y"
+            text = r.choice(("{a} {ph} {p}, {b} not there, {b} is {ph2} {q}", "{a} is {ph} {p}, {b} isn't, {b} is {ph2} {q}",
+                             "{a} {ph} {p} but {b} isnt, {b} is {ph2} {q}", "{a}'s {ph} {p}; {b} is not there, {b}'s {ph2} {q}",
+                             "{a} is {ph} {p}, {b} is not with it, {b} was last seen {ph2} {q}",
+                             "{a} {ph} {p}, {b} not with {pr}, {b} {ph2} {q}")).format(
+                a=asay, b=bsay, ph=ph, p=sp, ph2=ph2, q=sq, pr=apron if apron != "they" else "them")
+            return text, [fact(a, rel, False, P), fact(b, rel, True, P), fact(b, rel2, False, Q)]
+        if k < 0.72:  # "found A behind 1, B still missing, maybe near 12" / "not in 2"
+            neg = r.random() < 0.4
+            tail = (r.choice(("not {ph2} {q}", "not {ph2} {q} either", "definitely not {ph2} {q}", "it's not {ph2} {q}"))
+                    if neg else r.choice(("maybe {ph2} {q}", "could be {ph2} {q}", "probably {ph2} {q}", "try {ph2} {q}",
+                                          "last seen {ph2} {q}", "prob {ph2} {q}")))
+            text = r.choice(("found {a} {ph} {p}, {b} still missing, {tail}", "{a} found {ph} {p}! {b} still missing, {tail}",
+                             "got {a}, it was {ph} {p}. {b} still gone, {tail}",
+                             "{a} is {ph} {p}, no sign of {b} yet, {tail}")).format(
+                a=asay, b=bsay, ph=ph, p=sp, tail=tail.format(ph2=ph2, q=sq))
+            return text, [fact(a, rel, False, P), fact(b, rel2, neg, Q)]
+        if k < 0.82:  # the same place for both
+            if r.random() < 0.5:
+                text = r.choice(("{a} and {b} are both {ph} {p}", "both {a} and {b} {ph} {p}", "{a} {ph} {p}, {b} {ph} {p} too",
+                                 "{a} is {ph} {p} and so is {b}", "{a} and {b} {ph} {p}")).format(a=asay, b=bsay, ph=ph, p=sp)
+                return text, [fact(a, rel, False, P), fact(b, rel, False, P)]
+            noun = a.split()[-1] if len(a.split()) > 1 and a.split()[-1] == b.split()[-1] else None
+            if noun and r.random() < 0.6:  # "red car", "blue car": "neither car", "both cars"
+                if r.random() < 0.5:
+                    text = r.choice(("neither {n} is {ph} {p}", "neither of the {n}s is {ph} {p}", "no {n}s {ph} {p}",
+                                     "both {n}s are not {ph} {p}")).format(n=noun, ph=ph, p=sp)
+                    return text, [fact(a, rel, True, P), fact(b, rel, True, P)]
+                text = r.choice(("both {n}s are {ph} {p}", "the two {n}s are {ph} {p}", "both {n}s {ph} {p}",
+                                 "both of the {n}s are parked {ph} {p}")).format(n=noun, ph=ph, p=sp)
+                return text, [fact(a, rel, False, P), fact(b, rel, False, P)]
+            text = r.choice(("neither of them is {ph} {p}", "neither {a} nor {b} is {ph} {p}", "{a} and {b} are not {ph} {p}",
+                             "no {ta} and no {tb} {ph} {p}", "both not {ph} {p}")).format(
+                a=asay, b=bsay, ph=ph, p=sp, ta=asay.removeprefix("the "), tb=bsay.removeprefix("the "))
+            return text, [fact(a, rel, True, P), fact(b, rel, True, P)]
+        # "kid left his bike at the school, he's at the old mill now"
+        if a in ("person", "child") and b not in ("person", "child"):
+            text = r.choice(("{a} left {b} {ph} {p}, {pr}'s {ph2} {q} now", "{a} dropped {b} {ph} {p} and went {ph2} {q}",
+                             "{b} is {ph} {p} but {a} walked off, {pr}'s {ph2} {q}")).format(
+                a=asay, b=bsay.replace("the ", "his ", 1) if r.random() < 0.3 else bsay, ph=ph, p=sp, ph2=ph2, q=sq,
+                pr=apron)
+            return text, [fact(b, rel, False, P), fact(a, rel2, False, Q)]
+        text = f"{asay} is {ph} {sp}, {r.choice(('and', 'but', 'while'))} {bsay} is {ph2} {sq}"
+        return text, [fact(a, rel, False, P), fact(b, rel2, False, Q)]
+
+    def nested_unknown(self, places, targets, calls):
+        """A place not on the map that locates the target beside one on it, without a joining
+        word: "suitcase by the dumpsters behind building 8": both are facts (the chat reports the
+        unknown one)."""
+        r = self.r
+        tgt = r.choice(targets)
+        tsay = r.choice(calls[tgt])
+        p = self.place(places, 0.0)
+        rel, ph = self.relation(p)
+        if rel == "far from":
+            rel, ph = "near", "near"
+        u = r.choice(UNKNOWN_PLACES)
+        rel2 = r.choice(("by", "near", "next to", "behind", "in front of", "at"))
+        ph2 = r.choice({"by": ("by",), "near": ("near", "close to"), "next to": ("next to", "beside"),
+                        "behind": ("behind",), "in front of": ("in front of",), "at": ("at", "on")}[rel2])
+        sp = p.say(r)
+        lead = r.choice(("{t}", "{t} is", "{t}'s", "{t} was", "saw {t}", "{t} sitting", "{t} is standing", "found {t}"))
+        text = lead.format(t=tsay) + f" {ph2} {u} {ph} {sp}"
+        return text, [fact(tgt, rel2, False, span_of(u)), fact(tgt, rel, False, span_of(sp))]
+
+    def self_fix(self, places, targets, calls):
+        """The relation corrected in the same line, the place kept: "east of 8.. no west, west of
+        8", "north of 12 sorry south": only the corrected fact."""
+        r = self.r
+        tgt = targets[0]
+        tsay = r.choice(calls[tgt])
+        p = self.place(places, 0.0)
+        sp = p.say(r)
+        dirs = ("north", "south", "east", "west")
+        d1, d2 = r.sample(dirs, 2)
+        fix = r.choice(("sorry", "no", "no wait", "i mean", "er", "oops", "my bad", "sorry i mean", "..no", "- no"))
+        form = r.choice(("{t} is {d1} of {p}.. {f} {d2}, {d2} of {p}", "{t} {d1} of {p} {f} {d2}",
+                         "{t} is {d1} of {p}, {f}, {d2}", "{d1} of {p} - {f} - {d2} of {p}",
+                         "{t}'s {d1} of {p}, {f} {d2} of it", "{t} is {d1} of {p} {f} i meant {d2}"))
+        text = form.format(t=tsay, d1=d1, d2=d2, p=sp, f=fix)
+        if r.random() < 0.35:  # two relations that are not compass words
+            rels = r.sample(("behind", "in front of", "inside", "next to", "across from"), 2)
+            form = r.choice(("{t} is {r1} {p}, {f}, {r2} it", "{t} {r1} {p} {f} {r2}", "{r1} {p}.. {f} {r2} {p}"))
+            text = form.format(t=tsay, r1=rels[0], r2=rels[1], p=sp, f=fix)
+            return text, [fact(tgt, rels[1], False, span_of(sp))]
+        return text, [fact(tgt, f"{d2} of", False, span_of(sp))]
+
+    def distractor(self, places, targets, calls):
+        """Something or someone near a place that is not the target: nothing to fuse."""
+        r = self.r
+        p = self.place(places, 0.05)
+        rel, ph = self.relation(p)
+        who = r.choice(DISTRACTORS)
+        if any(t in who for t in targets):
+            who = "a guard"
+        form = r.choice(("there's {w} {ph} {p}{n}", "{w} is {ph} {p}{n}", "{w} just went {ph} {p}{n}",
+                         "{w} is walking past {p}{n}", "theres {w} standing {ph} {p}{n}", "fyi {w} {ph} {p}{n}",
+                         "{w} parked {ph} {p}{n}", "i see {w} {ph} {p}{n}", "{w} was {ph} {p} a minute ago{n}",
+                         "the robot is {ph} {p} now", "fyi the robot is {ph} {p}", "robot's {ph} {p}",
+                         "your robot just passed {p}", "i'm {ph} {p} now, heading your way"))
+        return form.format(w=who, ph=ph, p=p.say(r), n=r.choice(NOT_OURS)), []
+
+    def searched_here(self, places, targets, calls):
+        """The operator was there and found nothing: "I'm near 9, nothing here", "nothing in 16"."""
+        r = self.r
+        tgt = targets[0]
+        tsay = r.choice(calls[tgt])
+        p = self.place([q for q in places if q.kind != "street"] or places, 0.0)
+        sp = p.say(r)
+        k = r.random()
+        if k < 0.4:
+            rel = r.choice(("near", "at", "by", "behind", "in front of"))
+            ph = {"near": "near", "at": "at", "by": "by", "behind": "behind", "in front of": "in front of"}[rel]
+            text = r.choice(("i'm {ph} {p}, nothing here", "at {p} now, no {tb}", "standing {ph} {p}, nothing",
+                             "we're {ph} {p}, no sign of {t}", "just checked {ph} {p}, nothing there",
+                             "been {ph} {p}, {t} isn't here")).format(ph=ph, p=sp, t=tsay, tb=tsay.removeprefix("the "))
+            if text.startswith("at "):
+                rel = "at"
+            return text, [fact(tgt, rel, True, span_of(sp))]
+        if k < 0.7:
+            text = r.choice(("nothing in {p}", "nothing inside {p}", "{p}: nothing", "{p} - nothing", "checked {p}: empty",
+                             "{p} is clear", "{p} clear", "no {tb} in {p}", "{t} not in {p}", "{p}'s clear",
+                             "{p} empty", "nothing at all in {p}")).format(p=sp, t=tsay, tb=tsay.removeprefix("the "))
+            return text, [fact(tgt, "inside", True, span_of(sp))]
+        rel, ph = self.relation(p)
+        if rel == "far from":
+            rel, ph = "near", "near"
+        text = r.choice(("{t} is hardly {ph} {p}", "{t} hardly {ph} {p}, we looked there already",
+                         "i doubt {t} is {ph} {p}", "i doubt {t} went {ph} {p}", "doubt it's {ph} {p}",
+                         "{t} is hardly {ph} {p}, checked it", "no way it's {ph} {p}")).format(t=tsay, ph=ph, p=sp)
+        return text, [fact(tgt, rel, True, span_of(sp))]
 
     def nothing(self, targets, calls):
         r = self.r
