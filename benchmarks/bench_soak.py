@@ -1,6 +1,6 @@
 """Memory over a long chat: the real ``chatsearch chat --script`` fed ``--sentences`` sentences
-that name every building of a region in turn (each with every relation, negated every third
-time), with the default parser and grounder. Samples the process's resident memory from
+that name every landmark of a region in turn (buildings, streets, corners, places; each with
+every relation, negated every third time), with the default parser and grounder. Samples the process's resident memory from
 ``/proc`` twice a second; prints the peak, the memory after each tenth of the sentences and the
 wall time. Prints figures only.
 
@@ -37,14 +37,14 @@ def status(pid: int) -> dict[str, int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sentences", type=int, default=500)
-    ap.add_argument("--map", default="kotka-rauduskatu", help="a region with many buildings (48)")
+    ap.add_argument("--map", default="kotka-rauduskatu", help="a region with many landmarks (48 buildings)")
     ap.add_argument("--steps", type=int, default=1, help="robot steps after each sentence")
     ap.add_argument("--grounder", default=None, help="the chat's --grounder (default: the chat's default, fplgn)")
     args = ap.parse_args()
     from chatsearch.world.regions import load_map
 
     m = load_map(args.map)
-    ids = [b.id for b in m.buildings]
+    ids = [lm.id for lm in m.landmarks()]  # buildings, then streets, corners and places
     lines = []
     for k in range(args.sentences):
         b = ids[k % len(ids)]
@@ -59,7 +59,8 @@ def main() -> None:
         log = os.path.join(tmp, "soak.jsonl")
         cmd = [sys.executable, "-m", "chatsearch", "chat", "--map", args.map, "--script", script, "--log", log,
                "--steps", str(args.steps), "--ask", "never", *(["--grounder", args.grounder] if args.grounder else [])]
-        print(f"{args.sentences} sentences over the {len(ids)} buildings of {args.map}; {' '.join(cmd[2:])}")
+        print(f"{args.sentences} sentences over the {len(ids)} landmarks of {args.map} ({len(m.buildings)} buildings); "
+              f"{' '.join(cmd[2:])}")
         t0 = time.perf_counter()
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env={**os.environ,
                                                                                              "CHATSEARCH_CACHE": tmp})
