@@ -151,6 +151,8 @@ class AheadGrounder(HalfGrounder):
     def learn(self, m, grid, landmark, should_stop=None):
         from chatsearch.errors import Interrupted
 
+        if should_stop is not None and should_stop():  # as the real one: checked between batches
+            raise Interrupted(f"grounding {landmark} was interrupted")
         if len(self.learned) == 1 and not self.stopped:  # the first one ahead of need: until a line comes
             while not should_stop():
                 time.sleep(0.01)
@@ -175,6 +177,15 @@ def test_the_learned_grounder_grounds_landmarks_ahead_of_need_and_gives_way_to_l
     assert "the expert's likelihood" not in transcript(con)
     con.quit(now=False)
     assert wait_for(lambda: not con.worker.is_alive())
+
+
+def test_quitting_stops_grounding_ahead_of_need(logged):
+    ahead = AheadGrounder(cap=40)  # its first landmark ahead of need waits until told to stop
+    s, con, log = logged(RuleParser(), StandIn("half", ExpertGrounder.load()), load_grounder=lambda: ahead)
+    assert wait_for(lambda: con.background and "ahead of need" in con.background)
+    con.quit(now=False)
+    assert wait_for(lambda: not con.worker.is_alive(), timeout=10)
+    assert ahead.stopped and read_log(log)[0]["type"] == "session"
 
 
 @pytest.mark.parametrize("cols,rows", [(80, 24), (160, 50)])

@@ -474,6 +474,8 @@ class OperatorConsole:
                 if self.ready_grounder is not None:
                     g, self.ready_grounder = self.ready_grounder, None
                     line = None
+                elif self.quitting and not self.queue:
+                    break
                 elif not self.queue and self._to_learn():
                     g, line = self._to_learn()[0], None
                 elif not self.queue and not to_warm and self._ahead():
