@@ -539,12 +539,17 @@ class SearchSession:
             self._refused.add(e.kind)
             return observation_likelihood(self.expert(), o, m, grid)
 
-    def _fuse(self, text: str, obs: list[Observation], reply: bool = False, unseen: bool = False) -> None:
+    def _likelihoods(self, obs: list[Observation], unseen: bool) -> list[np.ndarray]:
+        """Each observation's likelihood, and for a "not sure" reply the cameras' unseen area."""
         Ls = [self.likelihood(o) for o in obs]
         if unseen:
             from chatsearch.agent.questions import unseen_likelihood
 
             Ls.append(unseen_likelihood(self.world.camera_views, self.world.grid.shape))
+        return Ls
+
+    def _fuse(self, text: str, obs: list[Observation], reply: bool = False, unseen: bool = False) -> None:
+        Ls = self._likelihoods(obs, unseen)
         if self.should_cancel is not None and self.should_cancel():
             raise Cancelled
         mixed = human_likelihood(Ls, self.epsilon)
@@ -559,17 +564,13 @@ class SearchSession:
         ``grounder`` (which becomes the session's) or the session's own, and recompute the
         belief: what a grounder that was standing in for another (the expert while FP-LGN loads)
         fused is then as if the other had fused it. Returns the number of sentences grounded again."""
-        from chatsearch.agent.questions import unseen_likelihood
-
         if grounder is not None:
             self.grounder = grounder
             self._refused = set()
         todo = [x for x in self.sentences
                 if landmarks is None or any(o.landmark in landmarks for o in x.observations)]
         for x in todo:
-            Ls = [self.likelihood(o) for o in x.observations]
-            if x.unseen:
-                Ls.append(unseen_likelihood(self.world.camera_views, self.world.grid.shape))
+            Ls = self._likelihoods(x.observations, x.unseen)
             with np.errstate(divide="ignore"):
                 x.log_l = np.log(human_likelihood(Ls, self.epsilon))
             x.raw = np.prod(Ls, axis=0).astype(np.float32)
