@@ -33,10 +33,17 @@ FLOORS = {"parse_external_dev.jsonl": 0.7, "parse_dev.jsonl": 0.9}
     ("glass palace", "lasipalatsi"), ("motel 6", "motel 6"), ("wtc", "world trade center helsinki"),
     ("porssitalo", "pörssitalo"), ("bldg 12", "building 12"), ("#5", "building 5"), ("b5", "building 5"),
     ("buidling 11", "building 11"), ("building no 1", "building 1"), ("twelve", "building 12"),
-    ("one two", "building 12"), ("the 3 building", "building 3"),
+    ("one two", "building 12"), ("the 3 building", "building 3"), ("lasipalastsi", "lasipalatsi"),
 ])
 def test_resolve_finds_the_place_people_mean(phrase, landmark):
     assert resolve(phrase, LMS) == Resolved(landmark)
+
+
+def test_resolve_takes_two_letters_swapped_in_a_short_name():
+    lms = ("building 1", "kiasma", "sanomatalo")
+    assert resolve("kaisma", lms) == Resolved("kiasma")  # one transposition in six letters
+    assert resolve("sanomatlao", lms) == Resolved("sanomatalo")
+    assert isinstance(resolve("karma", lms), NotOnMap)
 
 
 def test_resolve_asks_rather_than_guess_and_says_what_is_not_there():

@@ -201,6 +201,8 @@ def _word_fits(m: str, n: str) -> int:
         return 2
     if len(m) >= 4 and len(n) >= 4 and fuzz.ratio(m, n) >= 84:
         return 1
+    if len(m) >= 5 and len(n) >= 5 and DamerauLevenshtein.distance(m, n) <= 1:  # "kaisma" for kiasma
+        return 1
     return 0
 
 
