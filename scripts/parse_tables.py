@@ -24,6 +24,7 @@ SETS = {
     "external-c": "parse_external_c.jsonl",
     "external-d": "parse_external_d.jsonl",
     "external-e": "parse_external_e.jsonl",
+    "external-f": "parse_external_f.jsonl",
     "external-dev": "parse_external_dev.jsonl",
     "dev": "parse_dev.jsonl",
     "dev2": "parse_dev2.jsonl",
