@@ -101,6 +101,20 @@ def test_utterances_fuse_only_observations_and_report_the_rest():
     assert ref.fusable() == [Observation("bag", "near", "building 6"), Observation("bag", "inside", "building 6", True)]
 
 
+def test_what_the_model_is_unsure_of_is_held_back_and_said():
+    ctx = ParseContext(LMS, ("bag",))
+    facts = [Fact("bag", "near", "4", True), Fact("bag", "behind", "5", False)]
+    sure = {"observation": 0.95, "question": 0.03, "command": 0.01, "correction": 0.005, "other": 0.005}
+    u = build_utterance("", "observation", facts, ctx, doubt=[0.25, 0.01], kind_share=sure)
+    assert u.fusable() == [Observation("bag", "behind", "building 5")]
+    assert u.held == [Observation("bag", "near", "building 4", True)]
+    assert any("is or is not near building 4" in n for n in u.notes())
+    assert u.doubt == {"bag is not near building 4": 0.25, "bag is behind building 5": 0.01}
+    assert u.kind_share == sure
+    w = build_utterance("", "observation", facts, ctx, doubt=[0.0, 0.0], kind_share=sure)
+    assert len(w.fusable()) == 2 and not w.held and not any("not sure" in n for n in w.notes())
+
+
 def test_corrections_replace_what_they_correct():
     prev = [Observation("bag", "in front of", "johnson hall"), Observation("bag", "near", "building 7")]
     taylor = [Fact("bag", "same", "taylor hall"), Fact("bag", "same", "johnson hall", True)]
@@ -169,6 +183,20 @@ def test_decoding_without_the_grammar_first_gives_the_grammars_answers(tuned):
         finally:
             tuned.grammar_first = True
         assert fast == slow and answer_fits(slow, line, ctx.targets), (line, fast, slow)
+
+
+@pytest.mark.llm
+def test_the_trace_reads_what_the_model_weighed(tuned):
+    from chatsearch.parse.tuned import decision_steps
+
+    ctx = ParseContext(LMS, ("bag",))
+    for text, negated in (("the bag is not in front of building 5", True), ("the bag is in front of building 5", False)):
+        u = tuned.parse_utterance(text, ctx)
+        assert abs(sum(u.kind_share.values()) - 1.0) < 1e-6 and u.kind_share["observation"] > 0.9
+        (k,) = decision_steps(u.raw, tuned.trace, ctx.targets)
+        p_not = tuned.trace.steps[k][2]
+        assert (p_not > 0.9) if negated else (p_not < 0.1), (text, p_not)
+        assert u.fusable() == [Observation("bag", "in front of", "building 5", negated)] and not u.held
 
 
 @pytest.mark.llm

@@ -240,6 +240,9 @@ TARGET_WORDS: dict[str, tuple[str, ...]] = {
     "drone": ("the drone", "the quadcopter"),
     "wallet": ("the wallet", "the purse"),
 }
+#: targets that may be said with "a" ("a person was seen near 12") and the words for them
+LIVING = {"person": ("person", "person", "person", "suspect", "individual"), "child": ("child", "kid", "little girl", "little boy"),
+          "dog": ("dog", "puppy"), "cat": ("cat",)}
 #: other things people lose: the scenario may name any of them
 OTHER_TARGETS = ("phone", "stroller", "umbrella", "keys", "camera", "scooter", "briefcase", "box", "cat", "tablet",
                  "toolbox", "guitar case", "handbag", "helmet", "jacket", "trolley", "cooler", "parcel", "crate",
@@ -262,7 +265,8 @@ HEDGES = ("",) * 30 + ("i think ", "i guess ", "probably ", "maybe ", "pretty su
           "from what i can see ", "someone told me ", "a witness says ", "dispatch says ")
 OPENERS = ("",) * 36 + ("ok ", "ok so ", "um ", "uh ", "hey ", "update: ", "copy, ", "alright, ", "so ",
            "hmm ", "right, ", "heads up, ", "ok, ", "yeah ", "well ", "listen, ", "fyi ", "control here, ",
-           "unit 2 to base, ", "base, ")
+           "unit 2 to base, ", "base, ", "robot, ", "base to robot: ", "copy that. ", "robot 1, ", "control to robot, ",
+           "robot: ", "operator to robot, ", "roger. ")
 CLOSERS = ("",) * 20 + (".",) * 8 + ("!", " over", ", over", " lol", " i think", " pls check", " asap", "...",
            " - over", " thanks", " 👍", " !!", " maybe", ", copy?")
 #: what people add after a place that names no other place (times, headings, states)
@@ -330,6 +334,10 @@ def _pos_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun
 
 
 TYPO_KEEP = {"not", "no", "isn't", "isnt", "nothing", "never", "nobody"}
+#: words of relation phrases (and "think") that people mistype most ("nera", "clsoe", "oposite",
+#: "sotuh", "outsdie", "bakc", "thnik"): a typo in them still means the relation
+RELATION_WORDS = frozenset("near close next beside behind front inside outside opposite across north south east west "
+                           "around back rear vicinity think entrance side corner between".split())
 
 
 def typo(r: random.Random, w: str) -> str:
@@ -344,6 +352,15 @@ def typo(r: random.Random, w: str) -> str:
     if op < 0.8:
         return w[:i] + w[i] + w[i:]
     return w[:i] + r.choice("aeiounrst") + w[i + 1:]
+
+
+def relation_typos(r: random.Random, text: str, protect: set[str]) -> str:
+    """One or two typos in the relation words of ``text`` (``RELATION_WORDS``), none in places."""
+    ws = text.split(" ")
+    idx = [i for i, w in enumerate(ws) if w in RELATION_WORDS and w not in protect]
+    for i in r.sample(idx, min(len(idx), r.choice((1, 1, 2)))):
+        ws[i] = typo(r, ws[i])
+    return " ".join(ws)
 
 
 def noisy(r: random.Random, text: str, rate: float, protect: set[str]) -> str:
@@ -589,8 +606,28 @@ class Gen:
         r = self.r
         places = make_places(r)
         targets, calls = make_targets(r)
-        x = r.random()
-        if x < 0.16:  # the short plain lines people type most: "dog beside 2", "it's not inside tesco"
+        u = r.random()
+        x = (u - 0.095) / 0.905  # the share of the lines below
+        if u < 0.07:  # a fact and what it is not
+            if len(targets) < 2 and r.random() < 0.3:
+                o = r.choice([t for t in TARGET_WORDS if t not in targets])
+                targets = targets + [o]
+                calls = {**calls, o: list(TARGET_WORDS[o]) + [TARGET_WORDS[o][0].removeprefix("the ")]}
+            o = self.contrast(places, targets, calls)
+            if o is None:
+                return None
+            text, facts = o
+            text = r.choice(OPENERS) + text + r.choice(CLOSERS)
+            kind, cat = "observation", "contrast"
+        elif u < 0.095:  # "a person was seen near 12" when the target is a person
+            if not any(t in LIVING for t in targets):
+                o = r.choice(list(LIVING))
+                targets = ([o] + targets[1:]) if r.random() < 0.6 else (targets + [o])
+                calls = {**calls, o: list(TARGET_WORDS.get(o, (f"the {o}",))) + [o] * 2}
+            text, facts = self.indefinite(places, targets, calls)
+            text = r.choice(OPENERS) + text + r.choice(CLOSERS)
+            kind, cat = "observation", "indefinite"
+        elif x < 0.16:  # the short plain lines people type most: "dog beside 2", "it's not inside tesco"
             text, facts = self.short(places, targets, calls)
             kind, cat = "observation", "short"
         elif x < 0.22:
@@ -604,7 +641,7 @@ class Gen:
             text, facts = o
             text = r.choice(OPENERS) + text + r.choice(CLOSERS)
             kind, cat = "observation", "observation"
-            if r.random() < 0.12:  # a correction inside the line
+            if r.random() < 0.2:  # a correction inside the line
                 text, facts, cat = self.inline_correction(places, targets, calls)
         elif x < 0.50:  # both targets, each with its own facts
             if len(targets) < 2:
@@ -648,6 +685,8 @@ class Gen:
         protect = set(w for f in facts for w in f.rsplit(" @ ", 1)[-1].split())
         if r.random() < 0.35:
             text = noisy(r, text, 0.12, protect)
+        if r.random() < 0.2:  # "nera", "clsoe", "oposite": typos where the relation is
+            text = relation_typos(r, text, protect)
         if r.random() < 0.3:
             text = text[0].upper() + text[1:] if text else text
         if r.random() < 0.08:
@@ -1055,6 +1094,114 @@ class Gen:
             text = form.format(t=tsay, r1=rels[0], r2=rels[1], p=sp, f=fix)
             return text, [fact(tgt, rels[1], False, span_of(sp))]
         return text, [fact(tgt, f"{d2} of", False, span_of(sp))]
+
+    # a fact and what it is not ---------------------------------------------------------------------
+    def contrast(self, places, targets, calls):
+        """A fact with what it is not, in one line: "it isn't inside 3, it's behind it", "in front
+        of 10, not behind it", "not near 5. it is near 6 though", "the bag is behind 11, the
+        person isn't", "a bag and a backpack behind 7", "not outside 4" (inside)."""
+        r = self.r
+        tgt = r.choice(targets)
+        tsay = r.choice(calls[tgt])
+        pron = r.choice(("he", "she", "they")) if tgt in ("person", "child") else "it"
+        if tgt != targets[0]:
+            pron = tsay
+        p, q = self.place(places, 0.0), self.place(places, 0.0)
+        sp, sq = p.say(r), q.say(r)
+        if span_of(sp) == span_of(sq):
+            return None
+        rel, ph = self.relation(p)
+        rel2, ph2 = self.relation(p)
+        if rel == "far from" or ph == "not far from":
+            rel, ph = "near", r.choice(("near", "close to"))
+        if rel2 == rel or rel2 == "far from" or ph2 == "not far from":
+            return None
+        it = r.choice(("it", "it", "it", "that one", "the same place"))
+        is_ = "are" if pron == "they" else "is"
+        k = r.random()
+        P, Q = span_of(sp), span_of(sq)
+        if k < 0.16:  # not r1 P, r2 P
+            form = r.choice(("{t} isn't {ph} {p}, {pr}'s {ph2} {it}", "{t} is not {ph} {p}, {pr} {is_} {ph2} {it}",
+                             "not {ph} {p}, {ph2} {it}", "{pr}'s not {ph} {p} but {ph2} {it}",
+                             "{t} isnt {ph} {p}. {pr}s {ph2} {it}", "not {ph} {p} - {ph2} {it}",
+                             "{t} is not {ph} {p}, rather {ph2} {it}"))
+            facts = [fact(tgt, rel, True, P), fact(tgt, rel2, False, P)]
+        elif k < 0.32:  # r1 P, not r2 P
+            form = r.choice(("{t} is {ph} {p}, not {ph2} {it}", "{pr}'s {ph} {p}, not {ph2} {it}",
+                             "there's a {tb} {ph} {p}, not {ph2} {it}", "{ph} {p} not {ph2} {it}",
+                             "{t} was put {ph} {p}, not {ph2} {it}", "{t} is {ph} {p} but not {ph2} {it}",
+                             "{pr} {is_} {ph} {p} and not {ph2} {it}"))
+            facts = [fact(tgt, rel, False, P), fact(tgt, rel2, True, P)]
+        elif k < 0.48:  # not r P, r Q
+            form = r.choice(("{t} isn't {ph} {p}, {pr}'s {ph} {q}", "not {ph} {p}. {pr} {is_} {ph} {q} though",
+                             "{pr}'s not {ph} {p}, i'm fairly sure {pr}'s {ph} {q}", "not {ph} {p}, try {ph} {q}",
+                             "{t} is not {ph} {p}, {pr} {is_} {ph} {q}", "{pr} isn't {ph} {p}, {ph} {q} instead",
+                             "not {ph} {p} but {ph} {q}", "{t}'s not {ph} {p}. it is {ph} {q}."))
+            facts = [fact(tgt, rel, True, P), fact(tgt, rel, False, Q)]
+        elif k < 0.60:  # r P, not r Q
+            form = r.choice(("{t} is {ph} {p}, not {ph} {q}", "{ph} {p}, not {q}", "{t} is {ph} {p}, not {q}",
+                             "{pr}'s {ph} {p} and not {ph} {q}", "{t} {ph} {p}, not {ph} {q}",
+                             "{t} was spotted {ph} {p}, not {ph} {q}"))
+            facts = [fact(tgt, rel, False, P), fact(tgt, rel, True, Q)]
+        elif k < 0.68:  # not r1 P or r2 P: the negation covers both
+            form = r.choice(("{t} isn't {ph} {p} or {ph2} {it}", "not {ph} {p} or {ph2} {it}",
+                             "{t} is neither {ph} {p} nor {ph2} {it}", "{pr}'s not {ph} {p}, or {ph2} {it} either",
+                             "no {tb} {ph} {p} or {ph2} {it}"))
+            facts = [fact(tgt, rel, True, P), fact(tgt, rel2, True, P)]
+        elif k < 0.76:  # "not outside": inside
+            form = r.choice(("{t} is not outside {p}", "{t} isn't outside {p}, {pr}'s inside", "not outside {p}, inside",
+                             "{pr}'s not outside of {p}", "{t} isnt outside {p}"))
+            facts = [fact(tgt, "inside", False, P)]
+        elif k < 0.84:  # "checked behind P and behind Q, no bag at either"
+            form = r.choice(("checked {ph} {p} and {ph} {q}, no {tb} at either", "{ph} {p} and {ph} {q}: nothing",
+                             "looked {ph} {p} and {ph} {q}, no {tb} there", "we checked {ph} {p} and {q}, no sign of {t}"))
+            facts = [fact(tgt, rel, True, P), fact(tgt, rel, True, Q)]
+        else:  # the other target: "the bag is behind 11, the person isn't"; "a bag and a backpack behind 7"
+            if len(targets) < 2:
+                return None
+            a, b = (tgt, next(t for t in targets if t != tgt))
+            asay, bsay = tsay, r.choice(calls[b])
+            if bsay in ("him", "her", "it"):
+                bsay = calls[b][0]
+            j = r.random()
+            fa = dict(t=asay, tb=asay.removeprefix("the "), ph=ph, p=sp)
+            if j < 0.3:
+                text = r.choice(("{a} is {ph} {p}, {b} isn't", "{a} is {ph} {p} but {b} is not", "{a} {ph} {p}, no {bb}",
+                                 "i see {a} {ph} {p}, no {bb} there", "{a} is {ph} {p}, but not {b}")).format(
+                    a=asay, b=bsay, bb=bsay.removeprefix("the "), ph=ph, p=sp)
+                return text, [fact(a, rel, False, P), fact(b, rel, True, P)]
+            if j < 0.55:
+                text = r.choice(("{a} isn't {ph} {p}, {b} is", "{a} is not {ph} {p} but {b} is", "no {aa} {ph} {p}, only {b}",
+                                 "{a} isnt {ph} {p}, {b} is though")).format(
+                    a=asay, aa=asay.removeprefix("the "), b=bsay, ph=ph, p=sp)
+                return text, [fact(a, rel, True, P), fact(b, rel, False, P)]
+            text = r.choice(("there is a {aa} and a {bb} {ph} {p}", "{a} and {b} are both {ph} {p}", "both {a} and {b} {ph} {p}",
+                             "{a} and {b} {ph} {p}", "{a} is {ph} {p} and so is {b}", "{a} is {ph} {p}, {b} too")).format(
+                a=asay, aa=asay.removeprefix("the "), b=bsay, bb=bsay.removeprefix("the "), ph=ph, p=sp)
+            return text, [fact(a, rel, False, P), fact(b, rel, False, P)]
+        text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, ph2=ph2, p=sp, q=sq, it=it, is_=is_)
+        return text, facts
+
+    def indefinite(self, places, targets, calls):
+        """The target said with "a" when it is a person, child or animal: "a person was seen near
+        12", "there's a kid by the library" -- the target, not someone else."""
+        r = self.r
+        tgt = r.choice([t for t in targets if t in LIVING])
+        word = r.choice(LIVING[tgt])
+        p = self.place(places, 0.02)
+        sp = p.say(r)
+        rel, ph = self.relation(p)
+        neg = r.random() < 0.2
+        if rel == "far from" or ph == "not far from":
+            rel, ph = "near", "near"
+        if neg:
+            form = r.choice(("there's no {w} {ph} {p}", "no {w} {ph} {p}", "i don't see a {w} {ph} {p}"))
+        else:
+            form = r.choice(("a {w} is standing {ph} {p}", "there's a {w} {ph} {p}", "a {w} was seen {ph} {p}",
+                             "a {w} has been spotted {ph} {p}", "i see a {w} {ph} {p}", "there is a {w} standing {ph} {p}",
+                             "a {w} is {ph} {p}", "spotted a {w} {ph} {p}", "theres a {w} {ph} {p}",
+                             "a {w} matching the description {ph} {p}", "a {w} was spotted {ph} {p}"))
+        return form.format(w=word, ph=ph, p=sp), [fact(tgt, rel, neg, span_of(sp))]
 
     def distractor(self, places, targets, calls):
         """Something or someone near a place that is not the target: nothing to fuse."""

@@ -186,6 +186,7 @@ def evaluate_parser(parser: Parser, records: list[Record], progress: Callable | 
                "expected": r.expected_error or [str(o) for o in r.expected], "expected_kind": r.kind,
                "got": [str(o) for o in fused], "kind": u.kind, "unknown": u.unknown,
                "ambiguous": [a.phrase for a in u.ambiguous], "raw": u.raw,
+               "held": [str(o) for o in u.held], "kind_share": u.kind_share, "doubt": u.doubt,
                "latency_ms": round(rep.latencies_ms[-1], 1)}
         if r.previous:
             row["previous"] = r.previous

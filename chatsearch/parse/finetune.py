@@ -25,7 +25,7 @@ from chatsearch.errors import ChatsearchError
 from chatsearch.parse.spans import clean
 
 #: the shipped adapter's training settings (``chatsearch train --arch parser``)
-TRAIN_DEFAULTS = {"n_examples": 16000, "epochs": 1.0, "batch": 16, "lr": 3e-4, "rank": 16, "alpha": 32,
+TRAIN_DEFAULTS = {"n_examples": 18000, "epochs": 1.0, "batch": 16, "lr": 3e-4, "rank": 16, "alpha": 32,
                   "max_minutes": 110.0}
 LORA_TARGETS = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", "down_proj")
 END = "<|im_end|>"

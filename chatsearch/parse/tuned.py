@@ -35,6 +35,10 @@ from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance
 from chatsearch.vocab import RELATIONS, Observation
 
 SAME = "same"
+#: a fact is held back, not fused, when the runner-up of its polarity (" not" against the
+#: likeliest relation word after the target, or the other way round) has at least this share of
+#: the two's probability (``doubts``); chosen on the development sets (docs/parsing.md)
+POLARITY_DOUBT = 0.2
 N_CTX = 1024  # tokens: a sentence of MAX_CHARS characters and its answer fit
 ADAPTER_FILE = "parser-lora.gguf"
 #: examples that show the untuned model the answer format (the ablation's "untuned" row; the
@@ -115,12 +119,83 @@ def read_answer(answer: str, targets) -> tuple[str, list[Fact]]:
     return kind, facts
 
 
-def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, raw: str = "") -> Utterance:
+class Trace:
+    """What the model weighed at each token it wrote (a llama.cpp logits processor): the
+    token written before it, the probabilities of the five kinds' words and of " not", and the
+    likeliest few tokens. Reads the logits the model gives, before any grammar."""
+
+    TOP = 4
+
+    def __init__(self, llm):
+        tok = lambda w: llm.tokenize(w.encode("utf-8"), add_bos=False)  # noqa: E731
+        self.kind_ids = {k: tok(" " + k)[0] for k in KINDS}
+        self.not_id = tok(" not")[0]
+        self.llm = llm
+        self.steps: list[tuple[int, dict[str, float], float, list[tuple[int, float]]]] = []
+
+    def __call__(self, input_ids, scores):
+        import numpy as np
+
+        z = np.exp(scores - scores.max())
+        z /= z.sum()
+        top = np.argpartition(z, -self.TOP)[-self.TOP:]
+        self.steps.append((int(input_ids[-1]) if len(input_ids) else -1,
+                           {k: float(z[i]) for k, i in self.kind_ids.items()} if not self.steps else {},
+                           float(z[self.not_id]), [(int(i), float(z[i])) for i in top]))
+        return scores
+
+    def written(self) -> list[int]:
+        """The tokens written: each step's token is the one the next step saw last."""
+        return [s[0] for s in self.steps[1:]]
+
+
+def decision_steps(answer: str, trace: Trace, targets) -> list[int | None]:
+    """Per fact of ``answer``, the step of ``trace`` that wrote what follows its target (" not"
+    or the relation); None where the trace does not spell the answer or the fact has no target."""
+    text, starts = "", []
+    for t in trace.written():
+        starts.append(len(text))
+        text += trace.llm.detokenize([t]).decode("utf-8", errors="replace")
+    parts = answer.strip().split(" | ")[1:]
+    if text.strip() != answer.strip():
+        return [None] * len(parts)
+    out: list[int | None] = []
+    pos = 0
+    for part in text.split(" | ")[1:]:
+        pos = text.index(" | " + part, pos) + 2  # the space before the target
+        tg = next((t for t in sorted(targets, key=len, reverse=True) if part.startswith(t + " ")), None)
+        out.append(None if tg is None else next((i for i, st in enumerate(starts) if st == pos + len(tg) + 1), None))
+        pos += 1
+    return out
+
+
+def doubts(answer: str, trace: Trace, targets) -> tuple[dict[str, float], list[float]]:
+    """(the five kinds' shares of probability at the first token, each fact's polarity doubt):
+    the runner-up's share of the two likeliest continuations after the fact's target, " not"
+    and the likeliest other token (0 where the trace cannot be read)."""
+    kinds = trace.steps[0][1] if trace.steps else {}
+    tot = sum(kinds.values()) or 1.0
+    out = []
+    for k in decision_steps(answer, trace, targets):
+        d = 0.0
+        if k is not None:
+            _, _, p_not, top = trace.steps[k]
+            other = max((p for i, p in top if i != trace.not_id), default=0.0)
+            d = min(p_not, other) / max(p_not + other, 1e-12)
+        out.append(d)
+    return {k: v / tot for k, v in kinds.items()}, out
+
+
+def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, raw: str = "",
+                    doubt: list[float] | None = None, kind_share: dict[str, float] | None = None) -> Utterance:
     """Resolve each fact's place on the map and sort the facts into what is fused (observation),
-    what a correction changes, and what a question or command is about."""
+    what a correction changes, and what a question or command is about. An observation whose
+    polarity is in doubt (``doubt[i] >= POLARITY_DOUBT``) is held back (``Utterance.held``)."""
     u = Utterance(text=text, kind=kind, raw=raw, retract=kind == "correction" and not facts)
+    if kind_share:
+        u.kind_share = {k: round(v, 4) for k, v in kind_share.items()}
     last: str | None = None
-    for f in facts:
+    for j, f in enumerate(facts):
         if f.place == SAME:
             lm = SAME
         else:
@@ -155,7 +230,12 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
             continue
         elif kind == "observation":
             o = Observation(g.target, g.relation, lm, g.negated)
-            if o not in u.observations:
+            if doubt is not None and j < len(doubt):
+                u.doubt[str(o)] = round(doubt[j], 4)
+            if doubt is not None and j < len(doubt) and doubt[j] >= POLARITY_DOUBT:
+                if o not in u.held:
+                    u.held.append(o)
+            elif o not in u.observations:
                 u.observations.append(o)
         else:
             u.about.append(Observation(g.target, g.relation, lm, g.negated))
@@ -206,7 +286,7 @@ class TunedParser:
             self.prefix = "".join(prompt_text(t, tg.split(", ")) + " " + a + "\n\n" for t, tg, a in FEW_SHOT)
 
     def raw(self, text: str, ctx: ParseContext) -> str:
-        from llama_cpp import LlamaGrammar
+        from llama_cpp import LlamaGrammar, LogitsProcessorList
 
         from chatsearch.parse.finetune import prompt_text
 
@@ -218,15 +298,19 @@ class TunedParser:
             raise InputTooLong(f"that line is {n} tokens long; the parser reads at most {N_CTX - self.max_tokens} "
                                "(one or two sentences at a time)")
         self.calls += 1
+        self.trace = Trace(self.llm)
+        procs = LogitsProcessorList([self.trace])
         if self.grammar_first:  # the grammar costs about as much per token as the model: check after
-            out = self.llm.create_completion(prompt, max_tokens=self.max_tokens, temperature=0.0, seed=0)
+            out = self.llm.create_completion(prompt, max_tokens=self.max_tokens, temperature=0.0, seed=0,
+                                             logits_processor=procs)
             answer = out["choices"][0]["text"]
             if out["choices"][0].get("finish_reason") == "stop" and answer_fits(answer, text, ctx.targets):
                 return answer
             self.constrained += 1
+            self.trace.steps.clear()
         g = LlamaGrammar.from_string(grammar_for(text, ctx.targets), verbose=False)
         out = self.llm.create_completion(prompt, grammar=g, max_tokens=self.max_tokens,
-                                         temperature=0.0, seed=0)
+                                         temperature=0.0, seed=0, logits_processor=procs)
         text = out["choices"][0]["text"]
         if out["choices"][0].get("finish_reason") == "length" and " | " in text:
             text = text.rsplit(" | ", 1)[0]  # the token budget cut the last fact short: drop it
@@ -242,7 +326,8 @@ class TunedParser:
             return Utterance(text=text, kind="other")
         answer = self.raw(text, context)
         kind, facts = read_answer(answer, context.targets)
-        return build_utterance(text, kind, facts, context, raw=answer)
+        kind_share, doubt = doubts(answer, self.trace, context.targets)
+        return build_utterance(text, kind, facts, context, raw=answer, doubt=doubt, kind_share=kind_share)
 
     def fingerprint(self) -> dict:
         """What changes this parser's answers: the model, the adapter and the prompt style."""

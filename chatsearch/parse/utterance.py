@@ -54,6 +54,11 @@ class Utterance:
     corrections: list[Fact] = field(default_factory=list)
     raw: str = ""
     retract: bool = False  # a correction with no facts at all ("scratch that"): drop the line before
+    #: facts the parser read but is not sure of (whether the target is or is not there): never
+    #: fused; the operator is told and may say them again
+    held: list[Observation] = field(default_factory=list)
+    kind_share: dict[str, float] = field(default_factory=dict)  # the model's weight of each kind
+    doubt: dict[str, float] = field(default_factory=dict)  # per fact read (str of it): its polarity doubt
 
     def fusable(self, previous: list[Observation] | None = None) -> list[Observation]:
         """What to fuse: the observations; for a correction, the previous line's facts as
@@ -82,6 +87,9 @@ class Utterance:
                 out.append(f"{u!r} is not on the map: ignored")
         for a in self.ambiguous:
             out.append(a.question())
+        for o in self.held:
+            out.append(f"not sure whether you said the {o.target} is or is not {o.relation} {o.landmark}: "
+                       "not fused; say it again in other words")
         return out
 
     def to_dict(self) -> dict:
@@ -90,7 +98,8 @@ class Utterance:
                 "ambiguous": [{"phrase": a.phrase, "candidates": list(a.candidates)} for a in self.ambiguous],
                 "about": [o.to_dict() for o in self.about],
                 "corrections": [{"target": f.target, "relation": f.relation, "landmark": f.place,
-                                 "negated": f.negated} for f in self.corrections]}
+                                 "negated": f.negated} for f in self.corrections],
+                "held": [o.to_dict() for o in self.held]}
 
 
 def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Observation]:
