@@ -61,6 +61,12 @@ def main() -> None:
     args = ap.parse_args()
     con = Console(stderr=True)
     out: dict = {"date": time.strftime("%Y-%m-%d"), "rows": {}}
+    from chatsearch.parse.tuned import POLARITY_DOUBT, default_adapter
+    from chatsearch.registry import file_digest
+
+    adapter = Path(os.environ.get("CHATSEARCH_PARSER_ADAPTER") or default_adapter())
+    out["adapter"] = {"file": str(adapter), "digest": file_digest(adapter) if adapter.is_file() else None,
+                      "polarity_doubt": POLARITY_DOUBT}
     sets = [s for s in args.sets.split(",") if s]
     for pname in args.parsers.split(","):
         p = parser(pname)

@@ -99,7 +99,8 @@ class Utterance:
                 "about": [o.to_dict() for o in self.about],
                 "corrections": [{"target": f.target, "relation": f.relation, "landmark": f.place,
                                  "negated": f.negated} for f in self.corrections],
-                "held": [o.to_dict() for o in self.held]}
+                "held": [o.to_dict() for o in self.held], "doubt": dict(self.doubt),
+                "kind_share": dict(self.kind_share)}
 
 
 def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Observation]:
