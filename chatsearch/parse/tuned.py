@@ -35,9 +35,10 @@ from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance
 from chatsearch.vocab import RELATIONS, Observation
 
 SAME = "same"
-#: a fact is held back, not fused, when the runner-up of its polarity (" not" against the
-#: likeliest relation word after the target, or the other way round) has at least this share of
-#: the two's probability (``doubts``); chosen on the development sets (docs/parsing.md)
+#: an observation is held back, not fused, when at the token after its target the runner-up of
+#: " not" and the likeliest other token (the model's weights before any grammar: mostly a
+#: relation word, not always) has at least this share of the two's probability (``doubts``);
+#: chosen on the development sets (docs/parsing.md)
 POLARITY_DOUBT = 0.2
 N_CTX = 1024  # tokens: a sentence of MAX_CHARS characters and its answer fit
 ADAPTER_FILE = "parser-lora.gguf"
