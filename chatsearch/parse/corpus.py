@@ -602,6 +602,11 @@ class Gen:
             text += (r.choice(JOIN_CONTRAST) if " not " in f" {p_} " or "no " in p_ else r.choice(JOIN_POS)) + p_
         return text, facts
 
+    def second_target(self, targets, calls):
+        """The scenario's targets with another one added, and how each may be called."""
+        o = self.r.choice([t for t in TARGET_WORDS if t not in targets])
+        return targets + [o], {**calls, o: list(TARGET_WORDS[o]) + [TARGET_WORDS[o][0].removeprefix("the ")]}
+
     def line(self):
         r = self.r
         places = make_places(r)
@@ -610,9 +615,7 @@ class Gen:
         x = (u - 0.095) / 0.905  # the share of the lines below
         if u < 0.07:  # a fact and what it is not
             if len(targets) < 2 and r.random() < 0.3:
-                o = r.choice([t for t in TARGET_WORDS if t not in targets])
-                targets = targets + [o]
-                calls = {**calls, o: list(TARGET_WORDS[o]) + [TARGET_WORDS[o][0].removeprefix("the ")]}
+                targets, calls = self.second_target(targets, calls)
             o = self.contrast(places, targets, calls)
             if o is None:
                 return None
@@ -645,9 +648,7 @@ class Gen:
                 text, facts, cat = self.inline_correction(places, targets, calls)
         elif x < 0.50:  # both targets, each with its own facts
             if len(targets) < 2:
-                o = r.choice([t for t in TARGET_WORDS if t not in targets])
-                targets = targets + [o]
-                calls = {**calls, o: list(TARGET_WORDS[o]) + [TARGET_WORDS[o][0].removeprefix("the ")]}
+                targets, calls = self.second_target(targets, calls)
             o = self.two_targets(places, targets, calls)
             if o is None:
                 return None
@@ -1164,7 +1165,6 @@ class Gen:
             if bsay in ("him", "her", "it"):
                 bsay = calls[b][0]
             j = r.random()
-            fa = dict(t=asay, tb=asay.removeprefix("the "), ph=ph, p=sp)
             if j < 0.3:
                 text = r.choice(("{a} is {ph} {p}, {b} isn't", "{a} is {ph} {p} but {b} is not", "{a} {ph} {p}, no {bb}",
                                  "i see {a} {ph} {p}, no {bb} there", "{a} is {ph} {p}, but not {b}")).format(
