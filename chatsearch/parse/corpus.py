@@ -607,6 +607,12 @@ class Gen:
         o = self.r.choice([t for t in TARGET_WORDS if t not in targets])
         return targets + [o], {**calls, o: list(TARGET_WORDS[o]) + [TARGET_WORDS[o][0].removeprefix("the ")]}
 
+    def framed(self, o):
+        """A generated (text, facts) with an opener and a closer round the text; None stays None."""
+        if o is None:
+            return None
+        return self.r.choice(OPENERS) + o[0] + self.r.choice(CLOSERS), o[1]
+
     def line(self):
         r = self.r
         places = make_places(r)
@@ -616,20 +622,16 @@ class Gen:
         if u < 0.07:  # a fact and what it is not
             if len(targets) < 2 and r.random() < 0.3:
                 targets, calls = self.second_target(targets, calls)
-            o = self.contrast(places, targets, calls)
+            o = self.framed(self.contrast(places, targets, calls))
             if o is None:
                 return None
-            text, facts = o
-            text = r.choice(OPENERS) + text + r.choice(CLOSERS)
-            kind, cat = "observation", "contrast"
+            (text, facts), kind, cat = o, "observation", "contrast"
         elif u < 0.095:  # "a person was seen near 12" when the target is a person
             if not any(t in LIVING for t in targets):
                 o = r.choice(list(LIVING))
                 targets = ([o] + targets[1:]) if r.random() < 0.6 else (targets + [o])
                 calls = {**calls, o: list(TARGET_WORDS.get(o, (f"the {o}",))) + [o] * 2}
-            text, facts = self.indefinite(places, targets, calls)
-            text = r.choice(OPENERS) + text + r.choice(CLOSERS)
-            kind, cat = "observation", "indefinite"
+            (text, facts), kind, cat = self.framed(self.indefinite(places, targets, calls)), "observation", "indefinite"
         elif x < 0.16:  # the short plain lines people type most: "dog beside 2", "it's not inside tesco"
             text, facts = self.short(places, targets, calls)
             kind, cat = "observation", "short"
@@ -638,23 +640,19 @@ class Gen:
             kind, cat = "observation", "crowd"
             text = text + r.choice(CLOSERS)
         elif x < 0.40:
-            o = self.observation(places, targets, calls)
+            o = self.framed(self.observation(places, targets, calls))
             if o is None:
                 return None
-            text, facts = o
-            text = r.choice(OPENERS) + text + r.choice(CLOSERS)
-            kind, cat = "observation", "observation"
+            (text, facts), kind, cat = o, "observation", "observation"
             if r.random() < 0.2:  # a correction inside the line
                 text, facts, cat = self.inline_correction(places, targets, calls)
         elif x < 0.50:  # both targets, each with its own facts
             if len(targets) < 2:
                 targets, calls = self.second_target(targets, calls)
-            o = self.two_targets(places, targets, calls)
+            o = self.framed(self.two_targets(places, targets, calls))
             if o is None:
                 return None
-            text, facts = o
-            text = r.choice(OPENERS) + text + r.choice(CLOSERS)
-            kind, cat = "observation", "two-targets"
+            (text, facts), kind, cat = o, "observation", "two-targets"
         elif x < 0.53:
             text, facts, kind, cat = *self.nested_unknown(places, targets, calls), "observation", "unknown"
         elif x < 0.56:
