@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import re
+
 import pytest
 
 from chatsearch.parse.base import ParseContext
@@ -127,6 +129,10 @@ def test_corrections_replace_what_they_correct():
     assert apply_correction(two, [Fact("blue car", "in front of", "bank")]) == \
         [two[0], Observation("blue car", "in front of", "bank")]
     assert apply_correction(prev, []) == []  # "scratch that"
+    # "sorry, meant the blue car": the target changes, relation and place stay
+    red = [Observation("red car", "in front of", "bank")]
+    assert apply_correction(red, [Fact("blue car", "same", "same")]) == [Observation("blue car", "in front of", "bank")]
+    assert apply_correction(two, [Fact("blue car", "same", "same")]) == [Observation("blue car", "at", "pine street"), two[1]]
     assert apply_correction([], [Fact("bag", "behind", "building 2")]) == [Observation("bag", "behind", "building 2")]
 
 
@@ -143,6 +149,23 @@ def test_corpus_answers_name_only_the_sentences_words():
         assert all(f.place in sp for f in facts), e
         if kind in ("command", "other"):
             assert not facts
+        # English the corpus must not teach
+        assert not re.search(r"\b(they's|they is|a individual|him is|her is|him isn't|her isn't)\b", e.sentence.lower()), e
+        # one place is never both what the target is and what it is not
+        polar = {(f.target, f.relation, f.place): f.negated for f in facts if f.place != "same" and f.relation != "same"}
+        assert all(polar.get((f.target, f.relation, f.place), f.negated) == f.negated for f in facts), e
+
+
+def test_corpus_says_outside_and_not_far_from_as_people_mean_them():
+    ex = [e for e in generate(3000, seed=5) if e.category == "outside"]
+    assert len(ex) > 50
+    for e in ex:
+        _, facts = read_answer(" " + e.answer, e.targets)
+        first = facts[0]
+        if re.search(r"\bnot (too |that |very |so )?far (away )?from\b", e.sentence.lower()):
+            assert (first.relation, first.negated) == ("near", False), e
+        elif re.search(r"\boutside\b", e.sentence.lower()):
+            assert (first.relation, first.negated) == ("inside", True), e
 
 
 # --- the real model ----------------------------------------------------------------------------

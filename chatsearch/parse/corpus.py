@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import random
+import re
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -213,7 +214,7 @@ COMPASS_PAIRS = {"north-east": ("north of", "east of"), "northeast": ("north of"
                  "sw": ("south of", "west of"), "n.e.": ("north of", "east of")}
 #: "outside X" is "inside X" negated: the fact is negated while the sentence is not
 OUTSIDE = ("outside", "outside of", "right outside", "just outside", "out of", "tied up outside", "waiting outside",
-           "standing outside", "parked outside", "out front of")
+           "standing outside", "parked outside")
 #: words between a relation and its place that name nothing on the map
 FILLER_BEFORE = ("", "", "", "", "", "", "in the lot ", "under a car ", "on a bench ", "in the bushes ",
                  "in the corner ", "on the ground ", "on the steps ", "up against the wall ", "somewhere ")
@@ -280,17 +281,29 @@ DISTRACTORS = ("a police car", "a van", "a taxi", "an ambulance", "a delivery tr
                "a woman with a pram", "a guard", "a security guard", "some tourists", "a cyclist", "a kid on a scooter",
                "a street sweeper", "the mail van", "a dog walker", "a bus", "a black suv", "another robot",
                "a man with a backpack", "a woman with a suitcase", "a stray dog", "someone with a bike")
+#: relations said in one word or two in a correction of the relation alone ("west*", "behind, not in front")
+BARE_RELATIONS = {"north of": ("north", "north side", "nroth"), "south of": ("south", "south side"),
+                  "east of": ("east", "east side"), "west of": ("west", "west side", "wset"),
+                  "behind": ("behind", "behind it", "the back", "round the back", "at the back"),
+                  "in front of": ("in front", "in front of it", "the front", "out front"),
+                  "inside": ("inside", "in it", "indoors", "inside it"), "next to": ("next to it", "beside it"),
+                  "across from": ("opposite", "across the road", "opposite it"), "near": ("near it", "nearby", "close by"),
+                  "far from": ("far from it", "far away")}
+#: words a question starts with; a line starting so stays a question without its "?"
+QUESTION_STARTS = frozenset("is isn't did have could any was can shall should are do how why what where which has "
+                            "anything still".split())
 JOIN_POS = (" and ", ", and ", " but also ", ", ", " and also ", "; ", " plus ", ". also ", " while ", " whereas ", " and ")
 JOIN_CONTRAST = (" but ", ", but ", " though ", " however ", ". but ", " - ", " yet ")
 
 
-def _neg_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun: str) -> str:
-    """A sentence saying ``tgt`` is not ``rel_phrase`` ``place``, in one of many ways."""
+def _neg_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun: str, named: bool = False) -> str:
+    """A sentence saying ``tgt`` is not ``rel_phrase`` ``place``, in one of many ways; ``named``:
+    only shapes that say the target (it is not the scenario's first one, which may go unsaid)."""
     if r.random() < 0.35:  # the plain shapes people type most
-        return r.choice((f"{tgt} is not {rel_phrase} {place}", f"{tgt} isn't {rel_phrase} {place}",
+        return _named(r, tgt, pronoun, named, (f"{tgt} is not {rel_phrase} {place}", f"{tgt} isn't {rel_phrase} {place}",
                          f"{pronoun}'s not {rel_phrase} {place}", f"{pronoun} is not {rel_phrase} {place}",
                          f"{pronoun} isn't {rel_phrase} {place}", f"not {rel_phrase} {place}"))
-    forms = [
+    forms = (
         f"{tgt} is not {rel_phrase} {place}", f"{tgt} isn't {rel_phrase} {place}", f"{tgt}'s not {rel_phrase} {place}",
         f"{tgt} is definitely not {rel_phrase} {place}", f"{tgt} is no longer {rel_phrase} {place}",
         f"there's no {tgt.removeprefix('the ')} {rel_phrase} {place}", f"no {tgt.removeprefix('the ')} {rel_phrase} {place}",
@@ -309,13 +322,13 @@ def _neg_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun
         f"there isn't any {tgt.removeprefix('the ')} {rel_phrase} {place}", f"i can't see {pronoun} {rel_phrase} {place}",
         f"{tgt}s not {rel_phrase} {place}", f"{tgt} is not {rel_phrase} {place} anymore",
         f"there is no {tgt.removeprefix('the ')} {rel_phrase} {place}", f"i don't think {pronoun}'s {rel_phrase} {place}",
-    ]
-    return r.choice(forms)
+    )
+    return _named(r, tgt, pronoun, named, forms)
 
 
-def _pos_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun: str) -> str:
+def _pos_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun: str, named: bool = False) -> str:
     cop = r.choice(COPULA)
-    forms = [
+    forms = (
         f"{r.choice(HEDGES)}{tgt} {cop} {rel_phrase} {place}", f"{r.choice(HEDGES)}{pronoun}'s {rel_phrase} {place}",
         f"{r.choice(HEDGES)}{pronoun} {cop} {rel_phrase} {place}", f"{tgt} {rel_phrase} {place}",
         f"{rel_phrase} {place}", f"saw {tgt} {rel_phrase} {place}", f"i see {tgt} {rel_phrase} {place}",
@@ -329,7 +342,21 @@ def _pos_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun
         f"the camera shows {tgt} {rel_phrase} {place}", f"{tgt} may be {rel_phrase} {place}",
         f"{tgt}: {rel_phrase} {place}", f"there seems to be a {tgt.removeprefix('the ')} {rel_phrase} {place}",
         f"i'm pretty sure i saw {tgt} {rel_phrase} {place}", f"{tgt} is prob {rel_phrase} {place}",
-    ]
+    )
+    return _named(r, tgt, pronoun, named, forms)
+
+
+PRONOUNS = ("it", "he", "she", "they")
+
+
+def _named(r: random.Random, tgt: str, pronoun: str, named: bool, forms) -> str:
+    """One of ``forms``; with ``named`` one that says the target (its words, its bare noun, or a
+    pronoun that is its name)."""
+    if named:
+        bare = tgt.removeprefix("the ")
+        said = [f for f in forms if f" {bare} " in f" {f} " or f" {bare}s " in f" {f} " or f.startswith(bare)
+                or (pronoun not in PRONOUNS and pronoun in f)]
+        forms = said or forms
     return r.choice(forms)
 
 
@@ -464,6 +491,10 @@ class Gen:
     def __init__(self, seed: int):
         self.r = random.Random(seed)
 
+    def who(self, calls, tgt: str) -> str:
+        """How the line calls ``tgt``; never "him"/"her", which cannot start a sentence."""
+        return self.r.choice([c for c in calls[tgt] if c not in ("him", "her")] or calls[tgt])
+
     # one fact: (text, answer facts) -------------------------------------------------------------
     def place(self, places: list[Place], unknown_p: float = 0.06) -> Place:
         r = self.r
@@ -483,8 +514,9 @@ class Gen:
         rel = r.choice(list(REL_PHRASES))
         return rel, r.choice(REL_PHRASES[rel])
 
-    def clause(self, tgt: str, tsay: str, places, neg: bool, first: bool, pronoun: str = "it"):
-        """(text, facts) for one stated location."""
+    def clause(self, tgt: str, tsay: str, places, neg: bool, first: bool, pronoun: str = "it", named: bool = False):
+        """(text, facts) for one stated location; ``named``: the text must say the target (it is
+        not the scenario's first)."""
         r = self.r
         p = self.place(places)
         surf = p.say(r)
@@ -495,52 +527,52 @@ class Gen:
             s2 = q.say(r)
             if span_of(s2) == sp:
                 return None
-            text = _pos_phrase(r, tsay, r.choice(("between", "in between", "somewhere between")), f"{surf} and {s2}", pronoun)
+            text = _pos_phrase(r, tsay, r.choice(("between", "in between", "somewhere between")), f"{surf} and {s2}", pronoun, named)
             return text, [fact(tgt, "near", False, sp), fact(tgt, "near", False, span_of(s2))]
         if x < 0.11:  # compass pair
             word = r.choice(list(COMPASS_PAIRS))
             ph = r.choice((f"{word} of", f"to the {word} of", f"{word} from", f"on the {word} side of"))
-            text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, surf, pronoun)
+            text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, surf, pronoun, named)
             return text, [fact(tgt, rel, neg, sp) for rel in COMPASS_PAIRS[word]]
         if x < 0.16:  # a distance
             rel = r.choice(("north of", "south of", "east of", "west of", "behind", "in front of"))
             d = r.choice(("about 20 m", "20 meters", "50m", "roughly 30 metres", "a few metres", "10 yards",
                           "a block", "two blocks", "100 m", "about 15m", "5 metres"))
-            text = (_neg_phrase if neg else _pos_phrase)(r, tsay, f"{d} {rel}", surf, pronoun)
+            text = (_neg_phrase if neg else _pos_phrase)(r, tsay, f"{d} {rel}", surf, pronoun, named)
             return text, [fact(tgt, rel, neg, sp)]
         if x < 0.2 and not neg:  # "nowhere near X": not near
             text = f"{tsay} is nowhere near {surf}" if r.random() < 0.5 else f"{pronoun}'s nowhere near {surf}"
             return text, [fact(tgt, "near", True, sp)]
-        if x < 0.23 and not neg:  # "building 23 is clear": not inside it
+        if x < 0.23 and not neg and not named:  # "building 23 is clear": not inside it
             text = r.choice(("{p} is clear", "{p} is empty", "negative, {p} is clear", "{p}: clear", "{p} checked, nothing",
                              "{p} is clear, nothing there", "nothing in {p}", "{p} all clear", "checked {p}, empty",
                              "{p} has been searched, no {t}")).format(p=surf, t=tsay.removeprefix("the "))
             return text, [fact(tgt, "inside", True, sp)]
         if x < 0.25 and not neg:  # "outside X": not inside X
-            text = _pos_phrase(r, tsay, r.choice(OUTSIDE), surf, pronoun) + r.choice(DETAILS_AFTER)
+            text = _pos_phrase(r, tsay, r.choice(OUTSIDE), surf, pronoun, named) + r.choice(DETAILS_AFTER)
             return text, [fact(tgt, "inside", True, sp)]
         if x < 0.29:  # several places, one relation: "not near 3, 4 or 5"
             qs = [self.place(places, 0.0) for _ in range(r.choice((2, 2, 3)))]
             ss = [surf] + [q.say(r) for q in qs]
             sps = [span_of(v) for v in ss]
-            if len(set(sps)) < len(sps):
+            if len(set(sps)) < len(sps) or len({p.name} | {q.name for q in qs}) < len(sps):
                 return None
             rel, ph = self.relation(p)
             if rel == "far from":
                 rel, ph = "near", "near"
             listed = ", ".join(ss[:-1]) + r.choice((" or ", " and ", ", ", " nor " if neg else " or "))+ ss[-1]
-            text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, listed, pronoun)
+            text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, listed, pronoun, named)
             return text, [fact(tgt, rel, neg, v) for v in sps]
         if x < 0.32 and not neg:  # "across mannerheimintie from kiasma"
             st = self.place([q for q in places if q.kind == "street"] or places, 0.0)
             if span_of(st.say(r)) != sp:
-                text = _pos_phrase(r, tsay, f"across {st.say(r)} from", surf, pronoun)
+                text = _pos_phrase(r, tsay, f"across {st.say(r)} from", surf, pronoun, named)
                 return text, [fact(tgt, "across from", False, sp)]
         rel, ph = self.relation(p)
         if neg and (rel == "far from" or ph == "not far from"):  # "not far from" is near, not a negation
             rel, ph = "near", r.choice(("near", "close to"))
         ph = (ph + " " + r.choice(FILLER_BEFORE)).strip() if r.random() < 0.3 and rel not in ("inside", "at") else ph
-        text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, surf, pronoun) + r.choice(DETAILS_AFTER)
+        text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, surf, pronoun, named) + r.choice(DETAILS_AFTER)
         return text, [fact(tgt, rel, neg, sp)]
 
     # a whole line -----------------------------------------------------------------------------
@@ -551,13 +583,13 @@ class Gen:
         t0 = targets[0] if r.random() < 0.8 or len(targets) == 1 else targets[1]
         for k in range(n):
             tgt = t0 if (len(targets) == 1 or r.random() < 0.6) else r.choice(targets)
-            tsay = r.choice(calls[tgt]) if (k == 0 or tgt != t0 or r.random() < 0.3) else "it"
+            tsay = self.who(calls, tgt) if (k == 0 or tgt != t0 or r.random() < 0.3) else "it"
             if tsay in ("him", "her"):
                 tsay = r.choice(calls[tgt][:3])
             if tgt in ("person", "child"):
                 pron = r.choice(("he", "she", "they"))
             else:  # "it" means the first target; another one is named
-                pron = "it" if tgt == targets[0] else (tsay if tsay != "it" else r.choice(calls[tgt]))
+                pron = "it" if tgt == targets[0] else (tsay if tsay != "it" else self.who(calls, tgt))
             neg = r.random() < 0.35
             if k > 0 and facts and r.random() < 0.3:
                 # a second fact about the place just named: "near 6 but not inside it"
@@ -571,13 +603,13 @@ class Gen:
                     text = f"not {ph} {ref}" if neg else f"{ph} {ref}"
                     tgt = tg0_prefix(facts[-1], targets)
                 else:
-                    text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, ref, pron)
+                    text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, ref, pron, tgt != targets[0])
                 parts.append(text)
                 facts.append(fact(tgt, rel, neg, last_span))
                 continue
-            c = self.clause(tgt, tsay, places, neg, k == 0, pron)
+            c = self.clause(tgt, tsay, places, neg, k == 0, pron, tgt != targets[0])
             if c is None:
-                c = self.clause(tgt, tsay, places, neg, k == 0, pron)
+                c = self.clause(tgt, tsay, places, neg, k == 0, pron, tgt != targets[0])
             if c is None:
                 return None
             parts.append(c[0])
@@ -589,7 +621,7 @@ class Gen:
             head = f0.split(" @ ")[0][len(tg0) + 1:]
             neg0, rel0, sp0 = head.startswith("not "), head.removeprefix("not "), f0.rsplit(" @ ", 1)[1]
             o = next(t for t in targets if t != tg0)
-            osay = r.choice(calls[o])
+            osay = self.who(calls, o)
             if neg0:
                 tail, oneg = r.choice((f"{osay} is", f"but {osay} is", f"{osay} is though")), False
             elif r.random() < 0.5:
@@ -618,7 +650,7 @@ class Gen:
         places = make_places(r)
         targets, calls = make_targets(r)
         u = r.random()
-        x = (u - 0.095) / 0.905  # the share of the lines below
+        x = (u - 0.125) / 0.875  # the share of the lines below
         if u < 0.07:  # a fact and what it is not
             if len(targets) < 2 and r.random() < 0.3:
                 targets, calls = self.second_target(targets, calls)
@@ -632,6 +664,8 @@ class Gen:
                 targets = ([o] + targets[1:]) if r.random() < 0.6 else (targets + [o])
                 calls = {**calls, o: list(TARGET_WORDS.get(o, (f"the {o}",))) + [o] * 2}
             (text, facts), kind, cat = self.framed(self.indefinite(places, targets, calls)), "observation", "indefinite"
+        elif u < 0.125:  # "outside 4" (not inside it), "not far from 6" (near it)
+            (text, facts), kind, cat = self.framed(self.outside_near(places, targets, calls)), "observation", "outside"
         elif x < 0.16:  # the short plain lines people type most: "dog beside 2", "it's not inside tesco"
             text, facts = self.short(places, targets, calls)
             kind, cat = "observation", "short"
@@ -681,6 +715,13 @@ class Gen:
                               ", robot go look", ". send the robot"))
         if text is None:
             return None
+        # "they" takes "are": "they're behind 4", "they aren't inside 2"
+        text = re.sub(r"\bthey's\b", "they're", text)
+        text = re.sub(r"\bthey is\b", "they are", text)
+        text = re.sub(r"\bthey isn'?t\b", "they aren't", text)
+        text = re.sub(r"\bthey was\b", "they were", text)
+        text = re.sub(r"\bthey s\b", "theyre", text)
+        text = re.sub(r"\ba (?=(individual|umbrella|item|owner|old|orange|ambulance|ipad|empty)\b)", "an ", text)
         protect = set(w for f in facts for w in f.rsplit(" @ ", 1)[-1].split())
         if r.random() < 0.35:
             text = noisy(r, text, 0.12, protect)
@@ -690,6 +731,12 @@ class Gen:
             text = text[0].upper() + text[1:] if text else text
         if r.random() < 0.08:
             text = text.upper()
+        polar: dict[str, bool] = {}
+        for f in facts:  # a place is never both what the target is and what it is not
+            head, _, place = f.rpartition(" @ ")
+            key = head.replace(" not ", " ") + " @ " + place
+            if polar.setdefault(key, " not " in head) != (" not " in head) and place != "same":
+                return None
         answer = " | ".join([kind] + facts)
         # every place must be a span of the sentence's words
         from chatsearch.parse.spans import spans as _spans
@@ -702,7 +749,7 @@ class Gen:
         """One fact in a few words, as typed in a hurry; any target of the scenario."""
         r = self.r
         tgt = r.choice(targets)
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         pron = (r.choice(("he", "she", "they")) if tgt in ("person", "child") else "it") if tgt == targets[0] else tsay
         p = self.place(places, 0.03)
         sp = p.say(r)
@@ -720,6 +767,8 @@ class Gen:
                              "{ph} {p}", "{t} {ph} {p}", "{tb} is {ph} {p}", "prob {ph} {p}", "{pr}s {ph} {p}",
                              "{t} was {ph} {p}", "{t} is {ph} {p} i think", "{t} is right {ph} {p}",
                              "{pr} is {ph} {p} now", "{t} is standing {ph} {p}", "{t} is sitting {ph} {p}"))
+        while tgt != targets[0] and not any(k in form for k in ("{t}", "{tb}", "{pr}")):
+            form = r.choice(("{t} isn't {ph} {p}", "{tb} not {ph} {p}") if neg else ("{t} is {ph} {p}", "{tb} {ph} {p}"))
         if r.random() < 0.1:  # "backpack sw of building 4": two facts
             word = r.choice(list(COMPASS_PAIRS))
             ph = r.choice((f"{word} of", f"{word} of", f"to the {word} of", f"{word} from"))
@@ -735,7 +784,7 @@ class Gen:
         sushi place, across from the bank" / "at the corner of 6th and colorado"."""
         r = self.r
         tgt = r.choice(targets)
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         streets = [p for p in places if p.kind == "street"] or [Place(*english_street(r), "street")]
         s1 = r.choice(streets)
         parts, facts = [], []
@@ -776,10 +825,10 @@ class Gen:
     def inline_correction(self, places, targets, calls):
         r = self.r
         tgt = targets[0]
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         p, q = self.place(places, 0.0), self.place(places, 0.0)
         sp, sq = p.say(r), q.say(r)
-        if span_of(sp) == span_of(sq):
+        if p.name == q.name or span_of(sp) == span_of(sq):
             q = Place("building 99", ["building 99"], "building")
             sq = "building 99"
         rel, ph = self.relation(p)
@@ -802,48 +851,64 @@ class Gen:
         tgt = r.choice(targets)
         q, w = self.place(places, 0.0), self.place(places, 0.0)
         sq, sw = q.say(r), w.say(r)
-        if span_of(sq) == span_of(sw):
+        if q.name == w.name or span_of(sq) == span_of(sw):
             return None
         rel2, ph2 = self.relation(q)
         relw, phw = self.relation(w)
         lead = r.choice(("", "", "sorry, ", "um, no, ", "no wait, ", "correction: ", "my bad, ", "oops, ", "actually ",
                          "correction correction, ", "previous msg wrong, ", "i mean ", "sorry i meant ", "no sorry ",
                          "wait no ", "make that "))
-        who = "" if tgt == targets[0] or len(targets) == 1 else r.choice(calls[tgt]) + " "
+        who = "" if tgt == targets[0] or len(targets) == 1 else self.who(calls, tgt) + " "
         k = r.random()
-        if k < 0.3:  # only the place
+        if k < 0.25:  # only the place
             text = lead + r.choice(("{q}", "{q}, sorry", "{q} not the other one", "it's {q}", "{q}*", "*{q}",
                                     "wrong building, it's {q}", "that should be {q}", "{w}? no, {q}")).format(q=sq, w=sw)
             facts = [fact(tgt, "same", False, span_of(sq))]
             if "{w}" in text or sw in text:
                 facts.append(fact(tgt, "same", True, span_of(sw)))
             return (who + text).strip(), facts
-        if k < 0.5:  # the place, naming the wrong one
+        if k < 0.42:  # the place, naming the wrong one
             text = lead + r.choice(("{q}, not {w}", "not {w}, {q}", "{q} not {w}", "not {w}, i meant {q}",
                                     "that's {q} not {w}", "{w} was wrong, it's {q}")).format(q=sq, w=sw)
             return (who + text).strip(), [fact(tgt, "same", False, span_of(sq)), fact(tgt, "same", True, span_of(sw))]
-        if k < 0.7:  # only the relation
-            text = lead + r.choice(("{ph}", "i meant {ph}", "{ph}, not {phw}", "{ph} not {phw}", "meant {ph}",
-                                    "not {phw}, {ph}", "{ph} of it, sorry")).format(ph=ph2, phw=phw)
-            text = text.replace(" of of", " of").replace(" of it", " it") if text.endswith(" of it, sorry") else text
+        if k < 0.7:  # only the relation, in a phrase or a bare word ("west*", "west, sorry, not east")
+            if r.random() < 0.5:
+                rel2, relw = r.sample(list(BARE_RELATIONS), 2)
+                ph2, phw = r.choice(BARE_RELATIONS[rel2]), r.choice(BARE_RELATIONS[relw])
+            elif relw == rel2:
+                return None
+            form = r.choice(("{ph}", "i meant {ph}", "{ph}, not {phw}", "{ph} not {phw}", "meant {ph}", "not {phw}, {ph}",
+                             "{ph}*", "*{ph}", "{ph}, sorry", "{ph}, sorry, not {phw}", "sorry {ph} not {phw}",
+                             "{ph}!! not {phw}", "oops {ph}", "{ph} i mean", "not {phw} - {ph}", "{ph} of it, sorry"))
+            text = lead + form.format(ph=ph2, phw=phw)
+            if text.endswith(" of it, sorry"):
+                text = text.replace(" of of", " of").replace(" of it", " it")
             facts = [fact(tgt, rel2, False, "same")]
-            if "{phw}" in text or (" not " + phw) in f" {text}" or text.startswith(lead + "not " + phw):
-                if relw != rel2:
-                    facts.append(fact(tgt, relw, True, "same"))
+            if "{phw}" in form:
+                facts.append(fact(tgt, relw, True, "same"))
             return (who + text).strip(), facts
-        if k < 0.92:  # a whole new fact
+        if k < 0.78 and len(targets) > 1:  # the target: "sorry, meant the blue car"
+            o = next(t for t in targets if t != tgt)
+            form = r.choice(("i meant {b}", "sorry, meant {b}", "{b}, not {a}", "not {a}, {b}", "{b} i mean", "{b}*",
+                             "sorry {b} not {a}", "wrong one, it's {b}", "that was {b}, not {a}", "i mean {b}"))
+            text = (lead if not form.startswith(("i mean", "sorry")) else "") + form.format(
+                a=self.who(calls, o), b=self.who(calls, tgt))
+            return text.strip(), [fact(tgt, "same", False, "same")]
+        if k < 0.94:  # a whole new fact
             text = lead + r.choice(("it's {ph} {q}", "{ph} {q}", "it is {ph} {q} actually", "{t} is {ph} {q}",
                                     "scratch that, {ph} {q}", "ignore that, it's {ph} {q}")).format(
-                ph=ph2, q=sq, t=r.choice(calls[tgt]))
+                ph=ph2, q=sq, t=self.who(calls, tgt))
             return text.strip(), [fact(tgt, rel2, False, span_of(sq))]
         text = r.choice(("scratch that", "ignore that", "forget what i said", "disregard my last message",
                          "never mind that", "cancel that last one", "sorry, ignore that", "delete that"))
         return text, []
 
     def question(self, places, targets, calls):
+        """A question about a place (its fact is what it asks about, never fused) or about the
+        search; now and then typed without its question mark."""
         r = self.r
         tgt = targets[0]
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         p = self.place(places, 0.05)
         sp = p.say(r)
         rel, ph = self.relation(p)
@@ -860,6 +925,16 @@ class Gen:
                              "is anyone {ph} {p}?", "{ph} {p}? or not?", "{p}?", "still {ph} {p}?",
                              "is {t} still {ph} {p}?", "{tb} {ph} {p}??", "{t} {ph} {p}?", "{p}??", "{ph} {p}??")).format(
                 ph=ph, p=sp, t=tsay, tb=tsay.removeprefix("the "))
+            if r.random() < 0.1:  # a question in other words
+                text = r.choice(("any idea if {t} is {ph} {p}", "wondering if it's {ph} {p}", "i wonder if {t} is {ph} {p}",
+                                 "can you tell me if {t} is {ph} {p}", "do we know if it's {ph} {p}",
+                                 "was it maybe {ph} {p}", "you sure it's not {ph} {p}", "could {t} be {ph} {p}",
+                                 "might it be {ph} {p}", "is it possible {t} is {ph} {p}", "would it be {ph} {p}",
+                                 "has anyone checked {ph} {p}", "anybody looked {ph} {p} yet", "ever check {ph} {p}",
+                                 "what if it's {ph} {p}", "how about {ph} {p}")).format(
+                    ph=ph, p=sp, t=tsay)
+            if text.endswith("?") and text.split()[0] in QUESTION_STARTS and r.random() < 0.35:
+                text = text.rstrip("?")  # typed without its question mark: still a question
             facts = [fact(tgt, rel, False, span_of(sp))] if "you" not in text.split()[:2] or "did you" in text or "have you" in text \
                 else []
             if any(w in text for w in ("are you", "how far are you", "why aren't")):
@@ -871,12 +946,14 @@ class Gen:
                          "which building are you at?", "what are you doing", "where should i look?", "is anyone there?",
                          "how much longer?", "what's your position", "can you hear me?", "where did you last see it?",
                          "what do the cameras show?", "seen anything?")).format(t=tsay)
+        if r.random() < 0.35:
+            text = text.rstrip("?")
         return text, []
 
     def command(self, places, targets, calls):
         r = self.r
         tgt = targets[0]
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         p = self.place(places, 0.05)
         sp = p.say(r)
         rel, ph = self.relation(p)
@@ -926,7 +1003,7 @@ class Gen:
     def unknown_mix(self, places, targets, calls):
         r = self.r
         tgt = targets[0]
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         p = self.place(places, 0.0)
         u = r.choice(UNKNOWN_PLACES)
         rel, ph = self.relation(p)
@@ -968,7 +1045,7 @@ class Gen:
             elif r.random() < 0.5:
                 head += r.choice(AFTER_PLACE)
             return head, facts
-        c = self.clause(tgt, tsay, places, neg, True, pron)
+        c = self.clause(tgt, tsay, places, neg, True, pron, named)
         if c is None or (named and tsay not in c[0]):
             return None
         return c
@@ -979,7 +1056,7 @@ class Gen:
         a, b = targets[0], targets[1]
         if r.random() < 0.4:
             a, b = b, a
-        asay, bsay = r.choice(calls[a]), r.choice(calls[b])
+        asay, bsay = self.who(calls, a), self.who(calls, b)
         if bsay in ("him", "her"):
             bsay = calls[b][0]
         if asay in ("him", "her"):
@@ -1058,7 +1135,7 @@ class Gen:
         unknown one)."""
         r = self.r
         tgt = r.choice(targets)
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         p = self.place(places, 0.0)
         rel, ph = self.relation(p)
         if rel == "far from":
@@ -1077,7 +1154,7 @@ class Gen:
         8", "north of 12 sorry south": only the corrected fact."""
         r = self.r
         tgt = targets[0]
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         p = self.place(places, 0.0)
         sp = p.say(r)
         dirs = ("north", "south", "east", "west")
@@ -1101,13 +1178,13 @@ class Gen:
         person isn't", "a bag and a backpack behind 7", "not outside 4" (inside)."""
         r = self.r
         tgt = r.choice(targets)
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         pron = r.choice(("he", "she", "they")) if tgt in ("person", "child") else "it"
         if tgt != targets[0]:
             pron = tsay
         p, q = self.place(places, 0.0), self.place(places, 0.0)
         sp, sq = p.say(r), q.say(r)
-        if span_of(sp) == span_of(sq):
+        if p.name == q.name or span_of(sp) == span_of(sq):  # one place said two ways is not two places
             return None
         rel, ph = self.relation(p)
         rel2, ph2 = self.relation(p)
@@ -1159,7 +1236,7 @@ class Gen:
             if len(targets) < 2:
                 return None
             a, b = (tgt, next(t for t in targets if t != tgt))
-            asay, bsay = tsay, r.choice(calls[b])
+            asay, bsay = tsay, self.who(calls, b)
             if bsay in ("him", "her", "it"):
                 bsay = calls[b][0]
             j = r.random()
@@ -1177,7 +1254,53 @@ class Gen:
                              "{a} and {b} {ph} {p}", "{a} is {ph} {p} and so is {b}", "{a} is {ph} {p}, {b} too")).format(
                 a=asay, aa=asay.removeprefix("the "), b=bsay, bb=bsay.removeprefix("the "), ph=ph, p=sp)
             return text, [fact(a, rel, False, P), fact(b, rel, False, P)]
+        if tgt != targets[0] and not any(k in form for k in ("{t}", "{tb}", "{pr}")):
+            return None  # a line that does not say its target is about the first one
         text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, ph2=ph2, p=sp, q=sq, it=it, is_=is_)
+        return text, facts
+
+    def outside_near(self, places, targets, calls):
+        """"outside X" is "inside X" negated, the sentence itself not negated ("the bag is outside
+        4", "it's just outside the library, near the bins"); "not far from X" is near X."""
+        r = self.r
+        tgt = r.choice(targets) if r.random() < 0.3 else targets[0]
+        tsay = self.who(calls, tgt)
+        pron = (r.choice(("he", "she", "they")) if tgt in ("person", "child") else "it") if tgt == targets[0] else tsay
+        p = self.place(places, 0.03)
+        sp = p.say(r)
+        P = span_of(sp)
+        if r.random() < 0.62:
+            ph = r.choice(OUTSIDE + ("outside", "outside", "outside", "outside of", "somewhere outside", "out the front of",
+                                     "right outside of", "out by"))
+            rel, neg = ("by", False) if ph == "out by" else ("in front of", False) if ph.startswith("out") and "front" in ph \
+                else ("inside", True)
+        else:
+            ph = r.choice(("not far from", "not far from", "not too far from", "not that far from", "not very far from",
+                           "not far away from", "not so far from", "no distance from"))
+            rel, neg = "near", False
+        forms = ["{h}{t} is {ph} {p}", "{h}{pr}'s {ph} {p}", "{h}{pr} is {ph} {p}", "{t} {ph} {p}", "{ph} {p}",
+                 "saw {t} {ph} {p}", "{t} was {ph} {p}", "{t} is still {ph} {p}", "{t} is parked {ph} {p}",
+                 "{t} is standing {ph} {p}", "{t} left {ph} {p}", "{pr} should be {ph} {p}", "found {t} {ph} {p}",
+                 "{t} is somewhere {ph} {p}", "{tb} {ph} {p}", "{h}{t} {c} {ph} {p}"]
+        if tgt != targets[0]:
+            forms = [f for f in forms if "{t}" in f or "{tb}" in f or "{pr}" in f]
+        text = r.choice(forms).format(h=r.choice(HEDGES), t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, p=sp,
+                                      c=r.choice(COPULA))
+        facts = [fact(tgt, rel, neg, P)]
+        if r.random() < 0.25:  # and another place, or the inside said too
+            if rel == "inside" and r.random() < 0.4:
+                text += r.choice((", not inside", ", not in it", " - not inside it", ", it's not inside"))
+            else:
+                q = self.place(places, 0.1)
+                sq = q.say(r)
+                if q.name != p.name and span_of(sq) != P:
+                    rel2, ph2 = self.relation(q)
+                    if rel2 == "far from" or ph2 == "not far from":
+                        rel2, ph2 = "near", "near"
+                    text += r.choice((", ", " ", " and ", ", just ", ", kind of ")) + f"{ph2} {sq}"
+                    facts.append(fact(tgt, rel2, False, span_of(sq)))
+        else:
+            text += r.choice(DETAILS_AFTER)
         return text, facts
 
     def indefinite(self, places, targets, calls):
@@ -1199,7 +1322,8 @@ class Gen:
                              "a {w} has been spotted {ph} {p}", "i see a {w} {ph} {p}", "there is a {w} standing {ph} {p}",
                              "a {w} is {ph} {p}", "spotted a {w} {ph} {p}", "theres a {w} {ph} {p}",
                              "a {w} matching the description {ph} {p}", "a {w} was spotted {ph} {p}"))
-        return form.format(w=word, ph=ph, p=sp), [fact(tgt, rel, neg, span_of(sp))]
+        text = form.format(w=word, ph=ph, p=sp)
+        return text, [fact(tgt, rel, neg, span_of(sp))]
 
     def distractor(self, places, targets, calls):
         """Something or someone near a place that is not the target: nothing to fuse."""
@@ -1220,7 +1344,7 @@ class Gen:
         """The operator was there and found nothing: "I'm near 9, nothing here", "nothing in 16"."""
         r = self.r
         tgt = targets[0]
-        tsay = r.choice(calls[tgt])
+        tsay = self.who(calls, tgt)
         p = self.place([q for q in places if q.kind != "street"] or places, 0.0)
         sp = p.say(r)
         k = r.random()

@@ -136,7 +136,12 @@ def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Obse
         return free[-1] if free else None
 
     for f in right:
-        if f.relation == SAME and f.place == SAME:
+        if f.relation == SAME and f.place == SAME:  # only the target: "sorry, meant the blue car"
+            other = [i for i in range(len(out)) if i not in used and out[i].target != f.target]
+            if other:
+                i = other[-1]
+                used.add(i)
+                out[i] = Observation(f.target, out[i].relation, out[i].landmark, out[i].negated)
             continue
         i = pick(f)
         if i is None:  # nothing (left) to correct: a full fact stands on its own
