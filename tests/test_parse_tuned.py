@@ -208,6 +208,29 @@ def test_decoding_without_the_grammar_first_gives_the_grammars_answers(tuned):
         assert fast == slow and answer_fits(slow, line, ctx.targets), (line, fast, slow)
 
 
+def test_decision_steps_read_tokens_that_split_a_character():
+    from chatsearch.parse.tuned import decision_steps
+
+    pieces = [b" observation", b" |", b" bag", b" not", b" behind", b" @", b" k", b"\xc3", b"\xa4", b"mp", b" |",
+              b" bag", b" near", b" @", b" 4"]
+
+    class Llm:
+        def detokenize(self, ids):
+            return b"".join(pieces[i] for i in ids)
+
+    class Trace:  # what the model wrote, one token per step (the first step saw the prompt)
+        llm = Llm()
+
+        def written(self):
+            return list(range(len(pieces)))
+
+    answer = " observation | bag not behind @ kämp | bag near @ 4"
+    assert decision_steps(answer, Trace(), ("bag",)) == [3, 12]
+    # an answer cut short at a fact (the token budget) still reads the facts it kept
+    assert decision_steps(" observation | bag not behind @ kämp", Trace(), ("bag",)) == [3]
+    assert decision_steps(" observation | bag near @ 5", Trace(), ("bag",)) == [None]
+
+
 @pytest.mark.llm
 def test_the_trace_reads_what_the_model_weighed(tuned):
     from chatsearch.parse.tuned import decision_steps

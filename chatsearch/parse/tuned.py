@@ -104,19 +104,25 @@ def answer_fits(answer: str, text: str, targets) -> bool:
 
 def read_answer(answer: str, targets) -> tuple[str, list[Fact]]:
     """(kind, facts) of a model answer; a fact cut short by the token budget is dropped."""
+    kind, facts = read_parts(answer, targets)
+    return kind, [f for f in facts if f is not None]
+
+
+def read_parts(answer: str, targets) -> tuple[str, list[Fact | None]]:
+    """(kind, one entry per fact the answer writes): None where a fact cannot be read, so the
+    entries line up with ``doubts``."""
     parts = [p.strip() for p in answer.strip().split(" | ")]
     kind = parts[0] if parts and parts[0] in KINDS else "other"
-    facts = []
+    facts: list[Fact | None] = []
     for p in parts[1:]:
         tg = next((t for t in sorted(targets, key=len, reverse=True) if p.startswith(t + " ")), None)
         if tg is None or " @ " not in p:
+            facts.append(None)
             continue
         head, place = p[len(tg) + 1:].split(" @ ", 1)
         neg = head.startswith("not ")
         rel = head.removeprefix("not ")
-        if rel not in RELATIONS and rel != SAME or not place:
-            continue
-        facts.append(Fact(tg, rel, place, neg))
+        facts.append(None if (rel not in RELATIONS and rel != SAME or not place) else Fact(tg, rel, place, neg))
     return kind, facts
 
 
@@ -153,16 +159,19 @@ class Trace:
 def decision_steps(answer: str, trace: Trace, targets) -> list[int | None]:
     """Per fact of ``answer``, the step of ``trace`` that wrote what follows its target (" not"
     or the relation); None where the trace does not spell the answer or the fact has no target."""
-    text, starts = "", []
-    for t in trace.written():
-        starts.append(len(text))
-        text += trace.llm.detokenize([t]).decode("utf-8", errors="replace")
-    parts = answer.strip().split(" | ")[1:]
-    if text.strip() != answer.strip():
+    data, at = b"", []
+    for t in trace.written():  # bytes: a token may hold half a character ("ä")
+        at.append(len(data))
+        data += trace.llm.detokenize([t])
+    text = data.decode("utf-8", errors="replace")
+    starts = [len(data[:b].decode("utf-8", errors="ignore")) for b in at]
+    ans = answer.strip()
+    parts = ans.split(" | ")[1:]
+    if not text.lstrip().startswith(ans):  # (the answer may be the trace cut short at a fact)
         return [None] * len(parts)
     out: list[int | None] = []
     pos = 0
-    for part in text.split(" | ")[1:]:
+    for part in parts:
         pos = text.index(" | " + part, pos) + 2  # the space before the target
         tg = next((t for t in sorted(targets, key=len, reverse=True) if part.startswith(t + " ")), None)
         out.append(None if tg is None else next((i for i, st in enumerate(starts) if st == pos + len(tg) + 1), None))
@@ -326,8 +335,10 @@ class TunedParser:
         if not text.strip() or not spans(text):
             return Utterance(text=text, kind="other")
         answer = self.raw(text, context)
-        kind, facts = read_answer(answer, context.targets)
-        kind_share, doubt = doubts(answer, self.trace, context.targets)
+        kind, parts = read_parts(answer, context.targets)
+        kind_share, per_part = doubts(answer, self.trace, context.targets)
+        facts = [f for f in parts if f is not None]
+        doubt = [d for f, d in zip(parts, per_part) if f is not None]
         return build_utterance(text, kind, facts, context, raw=answer, doubt=doubt, kind_share=kind_share)
 
     def fingerprint(self) -> dict:
