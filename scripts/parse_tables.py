@@ -25,6 +25,7 @@ SETS = {
     "external-d": "parse_external_d.jsonl",
     "external-e": "parse_external_e.jsonl",
     "external-f": "parse_external_f.jsonl",
+    "external-g": "parse_external_g.jsonl",
     "external-dev": "parse_external_dev.jsonl",
     "dev": "parse_dev.jsonl",
     "dev2": "parse_dev2.jsonl",

@@ -95,6 +95,16 @@ def test_dev_set_shape_and_rule_baseline():
     assert s["accuracy"] == rep.correct / rep.n and len(rep.failures) == rep.n - rep.correct
 
 
+def test_every_parse_set_is_well_formed():
+    files = sorted(DATA.glob("parse_*.jsonl"))
+    assert len(files) >= 12
+    for f in files:
+        recs = load_benchmark(f)
+        assert len(recs) >= 100 and len({r.id for r in recs}) == len(recs), f.name
+        for r in recs:
+            assert all(o.landmark in r.context.landmarks and o.target in r.context.targets for o in r.expected or []), (f.name, r.id)
+
+
 def test_benchmark_file_errors(tmp_path):
     with pytest.raises(BenchmarkFileError, match="no such file"):
         load_benchmark(tmp_path / "x.jsonl")
