@@ -117,7 +117,7 @@ def english_building(r: random.Random) -> tuple[str, list[str]]:
     if kind < 0.25:
         f = r.choice(FIRST)
         name = f"{f} {r.choice(SURNAMES)} {s} {t}" if r.random() < 0.3 else f"{f} {s} {t}"
-        ways = [name, f"{s} {t}", s, name.replace(f + " ", f[0] + ". ")]
+        ways = [name, f"{s} {t}", s] + ([name.replace(f + " ", f[0] + ". ")] if f[0] != "a" else [])
     elif kind < 0.4:
         a = r.choice(ADJ)
         name = f"{a} {t}"
@@ -167,7 +167,8 @@ def real_street(r: random.Random) -> tuple[str, list[str]]:
     ways = [s, _deaccent(s)]
     for suf in ("intie", "inkatu", "enkatu", "ankatu", "katu", "tie", "kuja", "ranta", "tori", "aukio", "puistikko"):
         if s.endswith(suf) and len(s) - len(suf) >= 4:
-            stem = s[: -len(suf)]
+            # the stem people say: kalevankatu -> kaleva, paasivuorenkatu -> paasivuori
+            stem = s[: -len(suf)] + {"enkatu": "i", "ankatu": "a"}.get(suf, "")
             ways += [stem, f"{stem} street", f"{s} street"]
             break
     return s, ways
@@ -222,6 +223,7 @@ FILLER_BEFORE = ("", "", "", "", "", "", "in the lot ", "under a car ", "on a be
 DETAILS_AFTER = ("",) * 40 + (", 2nd floor", ", 3rd floor", ", ground floor", ", room 12",
                  " by the door", ", main entrance", ", near the top", ", left side", ", gate 4", " (the big one)",
                  ", i think", ", not sure", ", last i saw")
+STREET_OK = ("near", "far from", "by", "next to", "across from", "north of", "south of", "east of", "west of", "at")
 STREET_RELS = {"at": ("on", "at", "somewhere on", "parked on", "down on", "out on"),
                "next to": ("along", "alongside", "beside", "next to"),
                "across from": ("across", "on the other side of", "across from")}
@@ -352,6 +354,8 @@ PRONOUNS = ("it", "he", "she", "they")
 def _named(r: random.Random, tgt: str, pronoun: str, named: bool, forms) -> str:
     """One of ``forms``; with ``named`` one that says the target (its words, its bare noun, or a
     pronoun that is its name)."""
+    if tgt in PRONOUNS:
+        forms = [f for f in forms if not re.search(rf"\b(a|no|any) {tgt}\b|^{tgt}:|^{tgt}s ", f)] or forms
     if named:
         bare = tgt.removeprefix("the ")
         said = [f for f in forms if f" {bare} " in f" {f} " or f" {bare}s " in f" {f} " or f.startswith(bare)
@@ -436,11 +440,12 @@ def make_places(r: random.Random) -> list[Place]:
     places = [Place(f"building {k}", number_ways(k), "building") for k in range(1, n + 1)]
     style = r.random()
     for _ in range(r.choice((0, 1, 2, 3, 4, 6, 8))):
+        street = r.random() >= (0.65 if style < 0.5 else 0.4)
         if style < 0.5:
-            nm, ways = english_building(r) if r.random() < 0.65 else english_street(r)
+            nm, ways = english_street(r) if street else english_building(r)
         else:
-            nm, ways = real_building(r) if r.random() < 0.4 else real_street(r)
-        kind = "street" if any(nm.endswith(t) for t in STREET_TYPES + ("katu", "tie", "kuja", "ranta", "tori")) else "shop"
+            nm, ways = real_street(r) if street else real_building(r)
+        kind = "street" if street else "shop"
         places.append(Place(nm, [w for w in ways if w], kind))
     return places
 
@@ -508,11 +513,15 @@ class Gen:
 
     def relation(self, place: Place) -> tuple[str, str]:
         r = self.r
-        if place.kind == "street" and r.random() < 0.7:
-            rel = r.choice(list(STREET_RELS))
-            return rel, r.choice(STREET_RELS[rel])
+        if place.kind == "street":
+            if r.random() < 0.7:
+                rel = r.choice(list(STREET_RELS))
+                return rel, r.choice(STREET_RELS[rel])
+            rel = r.choice(STREET_OK)  # a street has no inside, front or back
+            return rel, r.choice(REL_PHRASES[rel])
         rel = r.choice(list(REL_PHRASES))
-        return rel, r.choice(REL_PHRASES[rel])
+        ph = r.choice(REL_PHRASES[rel])
+        return rel, ("at" if ph == "on" else ph)
 
     def clause(self, tgt: str, tsay: str, places, neg: bool, first: bool, pronoun: str = "it", named: bool = False):
         """(text, facts) for one stated location; ``named``: the text must say the target (it is
@@ -525,7 +534,7 @@ class Gen:
         if x < 0.06 and not neg:  # "between A and B": near both
             q = self.place(places, 0.0)
             s2 = q.say(r)
-            if span_of(s2) == sp:
+            if span_of(s2) == sp or q.name == p.name:
                 return None
             text = _pos_phrase(r, tsay, r.choice(("between", "in between", "somewhere between")), f"{surf} and {s2}", pronoun, named)
             return text, [fact(tgt, "near", False, sp), fact(tgt, "near", False, span_of(s2))]
@@ -548,10 +557,10 @@ class Gen:
                              "{p} is clear, nothing there", "nothing in {p}", "{p} all clear", "checked {p}, empty",
                              "{p} has been searched, no {t}")).format(p=surf, t=tsay.removeprefix("the "))
             return text, [fact(tgt, "inside", True, sp)]
-        if x < 0.25 and not neg:  # "outside X": not inside X
+        if x < 0.25 and not neg and p.kind != "street":  # "outside X": not inside X
             text = _pos_phrase(r, tsay, r.choice(OUTSIDE), surf, pronoun, named) + r.choice(DETAILS_AFTER)
             return text, [fact(tgt, "inside", True, sp)]
-        if x < 0.29:  # several places, one relation: "not near 3, 4 or 5"
+        if x < 0.29 and neg:  # several places, one relation: "not near 3, 4 or 5"
             qs = [self.place(places, 0.0) for _ in range(r.choice((2, 2, 3)))]
             ss = [surf] + [q.say(r) for q in qs]
             sps = [span_of(v) for v in ss]
@@ -564,28 +573,29 @@ class Gen:
             text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, listed, pronoun, named)
             return text, [fact(tgt, rel, neg, v) for v in sps]
         if x < 0.32 and not neg:  # "across mannerheimintie from kiasma"
-            st = self.place([q for q in places if q.kind == "street"] or places, 0.0)
-            if span_of(st.say(r)) != sp:
+            st = self.place([q for q in places if q.kind == "street"] or [p], 0.0)
+            if st.name != p.name:
                 text = _pos_phrase(r, tsay, f"across {st.say(r)} from", surf, pronoun, named)
                 return text, [fact(tgt, "across from", False, sp)]
         rel, ph = self.relation(p)
         if neg and (rel == "far from" or ph == "not far from"):  # "not far from" is near, not a negation
             rel, ph = "near", r.choice(("near", "close to"))
-        ph = (ph + " " + r.choice(FILLER_BEFORE)).strip() if r.random() < 0.3 and rel not in ("inside", "at") else ph
+        ph = (r.choice(FILLER_BEFORE) + ph).strip() if r.random() < 0.3 and rel not in ("inside", "at") else ph
         text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, surf, pronoun, named) + r.choice(DETAILS_AFTER)
         return text, [fact(tgt, rel, neg, sp)]
 
     # a whole line -----------------------------------------------------------------------------
     def observation(self, places, targets, calls):
         r = self.r
-        parts, facts = [], []
+        parts, facts, negs = [], [], []
         n = r.choices((1, 2, 3), (0.6, 0.32, 0.08))[0]
         t0 = targets[0] if r.random() < 0.8 or len(targets) == 1 else targets[1]
+        first_n = 0
         for k in range(n):
             tgt = t0 if (len(targets) == 1 or r.random() < 0.6) else r.choice(targets)
-            tsay = self.who(calls, tgt) if (k == 0 or tgt != t0 or r.random() < 0.3) else "it"
-            if tsay in ("him", "her"):
-                tsay = r.choice(calls[tgt][:3])
+            # "it" for the target the clause before spoke of, when it is a thing
+            said_before = bool(facts) and tg0_prefix(facts[-1], targets) == tgt
+            tsay = self.who(calls, tgt) if (k == 0 or not said_before or tgt in LIVING or r.random() < 0.3) else "it"
             if tgt in ("person", "child"):
                 pron = r.choice(("he", "she", "they"))
             else:  # "it" means the first target; another one is named
@@ -600,11 +610,13 @@ class Gen:
                 prev_neg = " not " in f" {facts[-1].split(' @ ')[0]} "
                 neg = (not prev_neg) if r.random() < 0.7 else prev_neg
                 if r.random() < 0.6:  # the target unsaid: the one just spoken of
-                    text = f"not {ph} {ref}" if neg else f"{ph} {ref}"
                     tgt = tg0_prefix(facts[-1], targets)
+                    pr = "it" if tgt not in LIVING else r.choice(("he", "she"))
+                    text = f"not {ph} {ref}" if neg else (f"{pr}'s {ph} {ref}" if prev_neg else f"{ph} {ref}")
                 else:
                     text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, ref, pron, tgt != targets[0])
                 parts.append(text)
+                negs.append(neg)
                 facts.append(fact(tgt, rel, neg, last_span))
                 continue
             c = self.clause(tgt, tsay, places, neg, k == 0, pron, tgt != targets[0])
@@ -613,8 +625,12 @@ class Gen:
             if c is None:
                 return None
             parts.append(c[0])
+            negs.append(neg)
             facts += c[1]
-        if len(targets) > 1 and r.random() < 0.15:
+            if k == 0:
+                first_n = len(c[1])
+        if len(targets) > 1 and first_n == 1 and r.random() < 0.15 and not any(
+                w in parts[0] for w in ("clear", "nothing", "empty", "between")):
             # elliptic second target: "the backpack isn't behind 5, the bag is"
             f0 = facts[0]
             tg0 = tg0_prefix(f0, targets)
@@ -630,8 +646,8 @@ class Gen:
                 tail, oneg = r.choice((f"but {osay} is not", f"{osay} isn't", f"but not {osay}")), True
             return parts[0] + r.choice((", ", " ", "; ")) + tail, [f0, fact(o, rel0, oneg, sp0)]
         text = parts[0]
-        for p_ in parts[1:]:
-            text += (r.choice(JOIN_CONTRAST) if " not " in f" {p_} " or "no " in p_ else r.choice(JOIN_POS)) + p_
+        for k, p_ in enumerate(parts[1:], 1):  # a change of polarity is joined as a contrast
+            text += (r.choice(JOIN_CONTRAST) if negs[k] != negs[k - 1] or negs[k] else r.choice(JOIN_POS)) + p_
         return text, facts
 
     def second_target(self, targets, calls):
@@ -661,7 +677,7 @@ class Gen:
         elif u < 0.095:  # "a person was seen near 12" when the target is a person
             if not any(t in LIVING for t in targets):
                 o = r.choice(list(LIVING))
-                targets = ([o] + targets[1:]) if r.random() < 0.6 else (targets + [o])
+                targets = ([o] + targets[1:]) if r.random() < 0.6 or len(targets) > 1 else (targets + [o])
                 calls = {**calls, o: list(TARGET_WORDS.get(o, (f"the {o}",))) + [o] * 2}
             (text, facts), kind, cat = self.framed(self.indefinite(places, targets, calls)), "observation", "indefinite"
         elif u < 0.125:  # "outside 4" (not inside it), "not far from 6" (near it)
@@ -679,7 +695,10 @@ class Gen:
                 return None
             (text, facts), kind, cat = o, "observation", "observation"
             if r.random() < 0.2:  # a correction inside the line
-                text, facts, cat = self.inline_correction(places, targets, calls)
+                c = self.inline_correction(places, targets, calls)
+                if c is None:
+                    return None
+                text, facts, cat = c
         elif x < 0.50:  # both targets, each with its own facts
             if len(targets) < 2:
                 targets, calls = self.second_target(targets, calls)
@@ -709,7 +728,7 @@ class Gen:
         elif x < 0.97:
             text, facts, kind, cat = *self.unknown_mix(places, targets, calls), "observation", "unknown"
         else:
-            text, facts, kind, cat = *self.nothing(targets, calls), "observation", "empty"
+            text, facts, kind, cat = *self.nothing(targets, calls), "other", "empty"
         if kind == "observation" and facts and r.random() < 0.05:  # a request after a report is still a report
             text += r.choice((", can you check it", ", go check", ", pls check", ", check it out", ", can you confirm?",
                               ", robot go look", ". send the robot"))
@@ -731,6 +750,13 @@ class Gen:
             text = text[0].upper() + text[1:] if text else text
         if r.random() < 0.08:
             text = text.upper()
+        near_ones = ("near", "by", "next to", "at", "around")
+        for f in facts:  # "close by 15, not by it": one adjacency said and denied is no contrast
+            head, _, place = f.rpartition(" @ ")
+            if " not " in f" {head} " and place != "same" and any(
+                    g.rpartition(" @ ")[2] == place and " not " not in f" {g.rpartition(' @ ')[0]} "
+                    and g.rpartition(" @ ")[0].endswith(near_ones) for g in facts) and head.endswith(near_ones):
+                return None
         polar: dict[str, bool] = {}
         for f in facts:  # a place is never both what the target is and what it is not
             head, _, place = f.rpartition(" @ ")
@@ -761,7 +787,7 @@ class Gen:
             form = r.choice(("{t} is not {ph} {p}", "{t} isn't {ph} {p}", "{t}'s not {ph} {p}", "{pr} isn't {ph} {p}",
                              "{pr}'s not {ph} {p}", "not {ph} {p}", "no {tb} {ph} {p}", "{t} not {ph} {p}",
                              "{pr} is not {ph} {p}", "{tb} isnt {ph} {p}", "{tb} nt {ph} {p}", "not {ph} {p}, checked",
-                             "{tb} not {ph} {p}, chekd", "not {ph} {p}, checked inside", "{t} is not {ph} {p}, staff checked"))
+                             "{tb} not {ph} {p}, chekd", "not {ph} {p}, checked around", "{t} is not {ph} {p}, staff checked"))
         else:
             form = r.choice(("{t} is {ph} {p}", "{t}'s {ph} {p}", "{tb} {ph} {p}", "{pr}'s {ph} {p}", "{pr} is {ph} {p}",
                              "{ph} {p}", "{t} {ph} {p}", "{tb} is {ph} {p}", "prob {ph} {p}", "{pr}s {ph} {p}",
@@ -788,6 +814,7 @@ class Gen:
         streets = [p for p in places if p.kind == "street"] or [Place(*english_street(r), "street")]
         s1 = r.choice(streets)
         parts, facts = [], []
+        used = {s1.name}
         shops = [p for p in places if p.kind == "shop"]
         if shops and r.random() < 0.2:  # "at starbucks on guadalupe"
             sh, st = r.choice(shops), s1.say(r)
@@ -799,6 +826,7 @@ class Gen:
         if r.random() < 0.35:
             s2 = Place(*english_street(r), "street") if len(streets) < 2 else r.choice([x for x in streets if x is not s1])
             a, b = s1.say(r), s2.say(r)
+            used.add(s2.name)
             conj = r.choice((" and ", " & ", " and ", "/"))
             corner = r.choice(("at the corner of", "on the corner of", "at the intersection of", "at", "near the corner of"))
             rel = "near" if corner.startswith("near") else "at"
@@ -810,6 +838,9 @@ class Gen:
             facts.append(fact(tgt, "next to" if parts[-1].startswith(("along", "on the side")) else "at", False, span_of(st)))
         for _ in range(r.choice((0, 1, 1, 2))):
             p = self.place(places, 0.08)
+            if p.name in used:
+                continue
+            used.add(p.name)
             rel, ph = self.relation(p)
             sp = p.say(r)
             parts.append(f"{ph} {sp}")
@@ -829,8 +860,7 @@ class Gen:
         p, q = self.place(places, 0.0), self.place(places, 0.0)
         sp, sq = p.say(r), q.say(r)
         if p.name == q.name or span_of(sp) == span_of(sq):
-            q = Place("building 99", ["building 99"], "building")
-            sq = "building 99"
+            return None
         rel, ph = self.relation(p)
         rel2, ph2 = self.relation(q)
         fix = r.choice(("sorry, i mean", "no wait,", "sorry", "i mean", "correction:", "no, sorry,", "scratch that,",
@@ -933,6 +963,8 @@ class Gen:
                                  "has anyone checked {ph} {p}", "anybody looked {ph} {p} yet", "ever check {ph} {p}",
                                  "what if it's {ph} {p}", "how about {ph} {p}")).format(
                     ph=ph, p=sp, t=tsay)
+            if text.rstrip("?") == sp:  # "koiton talo??": about the place, no relation
+                return text, [fact(tgt, "at", False, span_of(sp))]
             if text.endswith("?") and text.split()[0] in QUESTION_STARTS and r.random() < 0.35:
                 text = text.rstrip("?")  # typed without its question mark: still a question
             facts = [fact(tgt, rel, False, span_of(sp))] if "you" not in text.split()[:2] or "did you" in text or "have you" in text \
@@ -1064,7 +1096,7 @@ class Gen:
         apron = r.choice(("he", "she", "they")) if a in ("person", "child") else "it"
         k = r.random()
         if k < 0.45:  # "A is on X near Y while B is behind Z"
-            fa = self._fact_text(a, asay, places, r.random() < 0.25, apron)
+            fa = self._fact_text(a, asay, places, r.random() < 0.25, apron, named=a != targets[0])
             fb = self._fact_text(b, bsay, places, r.random() < 0.25, bsay, named=True)
             if fa is None or fb is None:
                 return None
@@ -1224,7 +1256,7 @@ class Gen:
                              "{t} is neither {ph} {p} nor {ph2} {it}", "{pr}'s not {ph} {p}, or {ph2} {it} either",
                              "no {tb} {ph} {p} or {ph2} {it}"))
             facts = [fact(tgt, rel, True, P), fact(tgt, rel2, True, P)]
-        elif k < 0.76:  # "not outside": inside
+        elif k < 0.76 and p.kind != "street":  # "not outside": inside
             form = r.choice(("{t} is not outside {p}", "{t} isn't outside {p}, {pr}'s inside", "not outside {p}, inside",
                              "{pr}'s not outside of {p}", "{t} isnt outside {p}"))
             facts = [fact(tgt, "inside", False, P)]
@@ -1266,7 +1298,7 @@ class Gen:
         tgt = r.choice(targets) if r.random() < 0.3 else targets[0]
         tsay = self.who(calls, tgt)
         pron = (r.choice(("he", "she", "they")) if tgt in ("person", "child") else "it") if tgt == targets[0] else tsay
-        p = self.place(places, 0.03)
+        p = self.place([q for q in places if q.kind != "street"], 0.03)
         sp = p.say(r)
         P = span_of(sp)
         if r.random() < 0.62:
@@ -1340,6 +1372,11 @@ class Gen:
                          "your robot just passed {p}", "i'm {ph} {p} now, heading your way"))
         return form.format(w=who, ph=ph, p=p.say(r), n=r.choice(NOT_OURS)), []
 
+    def unnamed(self, text: str, tsay: str, tgt: str, targets) -> list[str]:
+        """The targets a searched-and-empty line speaks of: ``tgt`` when the line says it, else
+        every target ("nothing inside 22" with a bag and a person: neither is inside)."""
+        return [tgt] if tsay.removeprefix("the ") in text else list(targets)
+
     def searched_here(self, places, targets, calls):
         """The operator was there and found nothing: "I'm near 9, nothing here", "nothing in 16"."""
         r = self.r
@@ -1356,16 +1393,16 @@ class Gen:
                              "been {ph} {p}, {t} isn't here")).format(ph=ph, p=sp, t=tsay, tb=tsay.removeprefix("the "))
             if text.startswith("at "):
                 rel = "at"
-            return text, [fact(tgt, rel, True, span_of(sp))]
+            return text, [fact(t, rel, True, span_of(sp)) for t in self.unnamed(text, tsay, tgt, targets)]
         if k < 0.7:
             text = r.choice(("nothing in {p}", "nothing inside {p}", "{p}: nothing", "{p} - nothing", "checked {p}: empty",
                              "{p} is clear", "{p} clear", "no {tb} in {p}", "{t} not in {p}", "{p}'s clear",
                              "{p} empty", "nothing at all in {p}")).format(p=sp, t=tsay, tb=tsay.removeprefix("the "))
-            return text, [fact(tgt, "inside", True, span_of(sp))]
+            return text, [fact(t, "inside", True, span_of(sp)) for t in self.unnamed(text, tsay, tgt, targets)]
         rel, ph = self.relation(p)
         if rel == "far from":
             rel, ph = "near", "near"
-        text = r.choice(("{t} is hardly {ph} {p}", "{t} hardly {ph} {p}, we looked there already",
+        text = r.choice(("{t} is hardly {ph} {p}", "{t} is hardly {ph} {p}, we looked there already",
                          "i doubt {t} is {ph} {p}", "i doubt {t} went {ph} {p}", "doubt it's {ph} {p}",
                          "{t} is hardly {ph} {p}, checked it", "no way it's {ph} {p}")).format(t=tsay, ph=ph, p=sp)
         return text, [fact(tgt, rel, True, span_of(sp))]
