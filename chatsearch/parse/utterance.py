@@ -7,9 +7,9 @@ Places the line names that are not on the map (``unknown``) or that fit several 
 (``ambiguous``) are reported and left out; the line's other facts still count.
 
 A correction line changes the facts of the line before it (``apply_correction``): "sorry, I meant
-5" replaces the place of the last fact, "west, not east" its relation, "actually it's behind 11"
-the whole fact, "taylor hall, not johnson" the fact about *johnson hall*, "scratch that" drops
-them all.
+5" replaces the place of the last fact, "west, not east" its relation, "sorry, meant the blue
+car" its target, "actually it's behind 11" the whole fact, "taylor hall, not johnson" the fact
+about *johnson hall*, "scratch that" drops them all.
 """
 
 from __future__ import annotations
