@@ -22,8 +22,8 @@ NAMES = ["city library", "claudia taylor johnson hall", "taylor hall", "mannerhe
          "kiseleffin talo", "lasipalatsi", "helsingin tuomiokirkko", "pyhän kolminaisuuden kirkko", "motel 6",
          "world trade center helsinki", "pörssitalo"]
 LMS = tuple([f"building {k}" for k in range(1, 15)] + NAMES)
-#: a few points under the shipped adapter's measured accuracy on every fourth record
-#: (docs/parsing.md: 83.5 % on parse_external_dev.jsonl, 96.8 % on parse_dev.jsonl)
+#: well under the shipped adapter's measured accuracy, checked on every fourth record
+#: (docs/parsing.md: 88.0 % on parse_external_dev.jsonl, 98.7 % on parse_dev.jsonl)
 FLOORS = {"parse_external_dev.jsonl": 0.7, "parse_dev.jsonl": 0.9}
 
 
