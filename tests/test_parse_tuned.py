@@ -48,6 +48,14 @@ def test_resolve_takes_two_letters_swapped_in_a_short_name():
     assert isinstance(resolve("karma", lms), NotOnMap)
 
 
+def test_resolve_takes_names_run_together_and_short_for_station():
+    lms = ("building 1", "7-eleven", "fire station", "city library", "city hall")
+    assert resolve("7eleven", lms) == Resolved("7-eleven")
+    assert resolve("citylibrary", lms) == Resolved("city library")
+    assert resolve("the fire stn", lms) == Resolved("fire station")
+    assert isinstance(resolve("bikerack", lms), NotOnMap)
+
+
 def test_resolve_asks_rather_than_guess_and_says_what_is_not_there():
     amb = resolve("mannerheim", LMS)
     assert isinstance(amb, Ambiguous) and set(amb.candidates) == {"mannerheimintie", "mannerheiminaukio"}

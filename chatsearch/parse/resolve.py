@@ -38,7 +38,7 @@ FOLD = {"st": "street", "str": "street", "ave": "avenue", "av": "avenue", "rd": 
         "blvd": "boulevard", "dr": "drive", "pl": "place", "ct": "court", "sq": "square", "hwy": "highway",
         "saint": "st.", "mt": "mount", "ctr": "center", "centre": "center", "theatre": "theater", "apts": "apartments",
         "apt": "apartments", "harbour": "harbor", "colour": "color", "univ": "university", "uni": "university",
-        "hosp": "hospital", "lib": "library", "intl": "international", "natl": "national", "cafe": "cafe",
+        "hosp": "hospital", "lib": "library", "stn": "station", "intl": "international", "natl": "national", "cafe": "cafe",
         "café": "cafe", "&": "and", "bldg": "building", "bld": "building", "blg": "building", "bldng": "building"}
 #: Finnish place words, so the English a visitor uses finds the Finnish name
 GLOSS = {"talo": "house", "kirkko": "church", "tuomiokirkko": "cathedral", "kappeli": "chapel", "pankki": "bank",
@@ -261,8 +261,9 @@ def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
     if inter is not None:
         return inter
     scored = sorted(((s, x) for x in named if (s := _score(mw, x)) > 0), reverse=True)
-    if not scored:
-        return NotOnMap(raw)
+    if not scored:  # the words run together: "7eleven" for 7-eleven, "citylibrary"
+        joined = [x for x in named if "".join(fold(x)) == "".join(mw)]
+        return Resolved(joined[0]) if len(joined) == 1 else NotOnMap(raw)
     top = scored[0][0]
     tied = [x for s, x in scored if s >= top - 2.5]
     if len(tied) == 1:
