@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from chatsearch.parse.spans import strip_article, words
+from chatsearch.parse.utterance import target_of
 
 # --- what a place is called ---------------------------------------------------------------------
 
@@ -750,19 +751,8 @@ class Gen:
             text = text[0].upper() + text[1:] if text else text
         if r.random() < 0.08:
             text = text.upper()
-        near_ones = ("near", "by", "next to", "at", "around")
-        for f in facts:  # "close by 15, not by it": one adjacency said and denied is no contrast
-            head, _, place = f.rpartition(" @ ")
-            if " not " in f" {head} " and place != "same" and any(
-                    g.rpartition(" @ ")[2] == place and " not " not in f" {g.rpartition(' @ ')[0]} "
-                    and g.rpartition(" @ ")[0].endswith(near_ones) for g in facts) and head.endswith(near_ones):
-                return None
-        polar: dict[str, bool] = {}
-        for f in facts:  # a place is never both what the target is and what it is not
-            head, _, place = f.rpartition(" @ ")
-            key = head.replace(" not ", " ") + " @ " + place
-            if polar.setdefault(key, " not " in head) != (" not " in head) and place != "same":
-                return None
+        if contradicts(facts):
+            return None
         answer = " | ".join([kind] + facts)
         # every place must be a span of the sentence's words
         from chatsearch.parse.spans import spans as _spans
@@ -1416,7 +1406,26 @@ class Gen:
 
 
 def tg0_prefix(f: str, targets) -> str:
-    return next((t for t in sorted(targets, key=len, reverse=True) if f.startswith(t + " ")), f.split(" ")[0])
+    return target_of(f, targets) or f.split(" ")[0]
+
+
+#: relations of being close to a place: one said and another denied there is no contrast
+ADJACENT = ("near", "by", "next to", "at", "around")
+
+
+def contradicts(facts: list[str]) -> bool:
+    """Whether a line's answer says one place both is and is not where the target is: one fact
+    both ways, or an adjacency denied beside another asserted there ("close by 15, not by it")."""
+    read = [(h.replace(" not ", " "), " not " in h, p) for h, _, p in (f.rpartition(" @ ") for f in facts)]
+    polar: dict[tuple[str, str], bool] = {}
+    for head, neg, place in read:
+        if place == "same":
+            continue
+        if neg and head.endswith(ADJACENT) and any(not n and p == place and h.endswith(ADJACENT) for h, n, p in read):
+            return True
+        if polar.setdefault((head, place), neg) != neg:
+            return True
+    return False
 
 
 def generate(n: int, seed: int = 0) -> list[Example]:

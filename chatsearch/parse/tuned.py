@@ -31,7 +31,7 @@ from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
 from chatsearch.parse.spans import spans
-from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance
+from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance, target_of
 from chatsearch.vocab import RELATIONS, Observation
 
 SAME = "same"
@@ -115,7 +115,7 @@ def read_parts(answer: str, targets) -> tuple[str, list[Fact | None]]:
     kind = parts[0] if parts and parts[0] in KINDS else "other"
     facts: list[Fact | None] = []
     for p in parts[1:]:
-        tg = next((t for t in sorted(targets, key=len, reverse=True) if p.startswith(t + " ")), None)
+        tg = target_of(p, targets)
         if tg is None or " @ " not in p:
             facts.append(None)
             continue
@@ -173,7 +173,7 @@ def decision_steps(answer: str, trace: Trace, targets) -> list[int | None]:
     pos = 0
     for part in parts:
         pos = text.index(" | " + part, pos) + 2  # the space before the target
-        tg = next((t for t in sorted(targets, key=len, reverse=True) if part.startswith(t + " ")), None)
+        tg = target_of(part, targets)
         out.append(None if tg is None else next((i for i, st in enumerate(starts) if st == pos + len(tg) + 1), None))
         pos += 1
     return out
@@ -240,9 +240,10 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
             continue
         elif kind == "observation":
             o = Observation(g.target, g.relation, lm, g.negated)
-            if doubt is not None and j < len(doubt):
-                u.doubt[str(o)] = round(doubt[j], 4)
-            if doubt is not None and j < len(doubt) and doubt[j] >= POLARITY_DOUBT:
+            d = doubt[j] if doubt is not None and j < len(doubt) else None
+            if d is not None:
+                u.doubt[str(o)] = round(d, 4)
+            if d is not None and d >= POLARITY_DOUBT:
                 if o not in u.held:
                     u.held.append(o)
             elif o not in u.observations:

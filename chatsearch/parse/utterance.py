@@ -103,6 +103,11 @@ class Utterance:
                 "kind_share": dict(self.kind_share)}
 
 
+def target_of(fact: str, targets) -> str | None:
+    """The target a written fact starts with ("red car not near @ 4": *red car*), or None."""
+    return next((t for t in sorted(targets, key=len, reverse=True) if fact.startswith(t + " ")), None)
+
+
 def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Observation]:
     """``previous`` as ``corr`` corrects it (module docstring)."""
     if not corr:
