@@ -142,6 +142,15 @@ def test_corrections_replace_what_they_correct():
     assert apply_correction(red, [Fact("blue car", "same", "same")]) == [Observation("blue car", "in front of", "bank")]
     assert apply_correction(two, [Fact("blue car", "same", "same")]) == [Observation("blue car", "at", "pine street"), two[1]]
     assert apply_correction([], [Fact("bag", "behind", "building 2")]) == [Observation("bag", "behind", "building 2")]
+    # "sorry, outside": the fact corrected is now negated; "it IS in there" undoes a negation
+    inside = [Observation("bag", "inside", "lasipalatsi")]
+    assert apply_correction(inside, [Fact("bag", "inside", "same", True)]) == [Observation("bag", "inside", "lasipalatsi", True)]
+    assert apply_correction(prev, [Fact("bag", "inside", "same", True)]) == [prev[0], Observation("bag", "inside", "building 7", True)]
+    outside = [Observation("bag", "inside", "building 5", True)]
+    assert apply_correction(outside, [Fact("bag", "inside", "same")]) == [Observation("bag", "inside", "building 5")]
+    # another relation keeps the polarity: "west, not east" of "not east of 9" is "not west of 9"
+    assert apply_correction([Observation("bag", "east of", "building 9", True)], [Fact("bag", "west of", "same")]) == \
+        [Observation("bag", "west of", "building 9", True)]
 
 
 def test_corpus_answers_name_only_the_sentences_words():

@@ -8,7 +8,8 @@ Places the line names that are not on the map (``unknown``) or that fit several 
 
 A correction line changes the facts of the line before it (``apply_correction``): "sorry, I meant
 5" replaces the place of the last fact, "west, not east" its relation, "sorry, meant the blue
-car" its target, "actually it's behind 11" the whole fact, "taylor hall, not johnson" the fact
+car" its target, "sorry, outside" (the target not inside the same place) its relation and
+polarity, "actually it's behind 11" the whole fact, "taylor hall, not johnson" the fact
 about *johnson hall*, "scratch that" drops them all.
 """
 
@@ -115,6 +116,9 @@ def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Obse
     out = list(previous)
     wrong = [f for f in corr if f.negated and (f.relation == SAME or f.place == SAME)]
     right = [f for f in corr if f not in wrong]
+    if not right:  # "sorry, outside" (bag not inside @ same) alone: the fact it names, negated
+        right = [f for f in wrong if f.relation != SAME]
+        wrong = [f for f in wrong if f.relation == SAME]
 
     used: set[int] = set()  # facts already corrected by this correction
 
@@ -158,8 +162,9 @@ def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Obse
         o = out[i]
         if f.relation == SAME:
             out[i] = Observation(o.target, o.relation, f.place, o.negated)
-        elif f.place == SAME:
-            out[i] = Observation(o.target, f.relation, o.landmark, o.negated)
+        elif f.place == SAME:  # a new relation keeps the polarity unless it names one ("outside", "it IS in")
+            neg = f.negated if (f.negated or f.relation == o.relation) else o.negated
+            out[i] = Observation(o.target, f.relation, o.landmark, neg)
         else:
             out[i] = Observation(f.target, f.relation, f.place, f.negated)
     dedup: list[Observation] = []
