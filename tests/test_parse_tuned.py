@@ -148,6 +148,8 @@ def test_corrections_replace_what_they_correct():
     assert apply_correction(prev, [Fact("bag", "inside", "same", True)]) == [prev[0], Observation("bag", "inside", "building 7", True)]
     outside = [Observation("bag", "inside", "building 5", True)]
     assert apply_correction(outside, [Fact("bag", "inside", "same")]) == [Observation("bag", "inside", "building 5")]
+    park = [Observation("suitcase", "near", "building 12"), Observation("suitcase", "near", "riverside park")]
+    assert apply_correction(park, [Fact("suitcase", "same", "riverside park", True)]) == park[:1]  # "forget the park bit"
     # another relation keeps the polarity: "west, not east" of "not east of 9" is "not west of 9"
     assert apply_correction([Observation("bag", "east of", "building 9", True)], [Fact("bag", "west of", "same")]) == \
         [Observation("bag", "west of", "building 9", True)]
@@ -178,11 +180,11 @@ def test_corpus_says_outside_and_not_far_from_as_people_mean_them():
     assert len(ex) > 50
     for e in ex:
         _, facts = read_answer(" " + e.answer, e.targets)
-        first = facts[0]
+        said = [(f.relation, f.negated) for f in facts]  # "on miller st outside 28": at the street, not inside 28
         if re.search(r"\bnot (too |that |very |so )?far (away )?from\b", e.sentence.lower()):
-            assert (first.relation, first.negated) == ("near", False), e
+            assert ("near", False) in said and ("far from", True) not in said, e
         elif re.search(r"\boutside\b", e.sentence.lower()):
-            assert (first.relation, first.negated) == ("inside", True), e
+            assert ("inside", True) in said and ("inside", False) not in said, e
 
 
 # --- the real model ----------------------------------------------------------------------------

@@ -9,8 +9,8 @@ Places the line names that are not on the map (``unknown``) or that fit several 
 A correction line changes the facts of the line before it (``apply_correction``): "sorry, I meant
 5" replaces the place of the last fact, "west, not east" its relation, "sorry, meant the blue
 car" its target, "sorry, outside" (the target not inside the same place) its relation and
-polarity, "actually it's behind 11" the whole fact, "taylor hall, not johnson" the fact
-about *johnson hall*, "scratch that" drops them all.
+polarity, "actually it's behind 11" the whole fact, "taylor hall, not johnson" the fact about
+*johnson hall*; "forget the park bit" drops the fact about the park, "scratch that" them all.
 """
 
 from __future__ import annotations
@@ -116,9 +116,11 @@ def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Obse
     out = list(previous)
     wrong = [f for f in corr if f.negated and (f.relation == SAME or f.place == SAME)]
     right = [f for f in corr if f not in wrong]
-    if not right:  # "sorry, outside" (bag not inside @ same) alone: the fact it names, negated
-        right = [f for f in wrong if f.relation != SAME]
-        wrong = [f for f in wrong if f.relation == SAME]
+    if not right:  # "sorry, outside" (bag not inside @ same) alone: the fact it names, negated;
+        right = [f for f in wrong if f.relation != SAME]  # "forget the park bit" (bag not same @ park): it goes
+        drop = [f for f in wrong if f.relation == SAME]
+        out = [o for o in out if not any(o.target == f.target and o.landmark == f.place for f in drop)]
+        wrong = []
 
     used: set[int] = set()  # facts already corrected by this correction
 
