@@ -54,6 +54,10 @@ def test_resolve_takes_names_run_together_and_short_for_station():
     assert resolve("citylibrary", lms) == Resolved("city library")
     assert resolve("the fire stn", lms) == Resolved("fire station")
     assert isinstance(resolve("bikerack", lms), NotOnMap)
+    esp = ("building 4", "pohjoisesplanadi", "eteläesplanadi", "espan lava")
+    assert resolve("pohjois espa", esp) == Resolved("pohjoisesplanadi")  # both words cut short, run together
+    assert resolve("etela espa", esp) == Resolved("eteläesplanadi")
+    assert resolve("warehouse 4", esp) == Resolved("building 4")
 
 
 def test_resolve_asks_rather_than_guess_and_says_what_is_not_there():

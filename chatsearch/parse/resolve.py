@@ -32,7 +32,7 @@ NUMBER_WORDS = {w: i for i, w in enumerate(
     "seventeen eighteen nineteen".split())}
 TENS = {"twenty": 20, "thirty": 30, "forty": 40, "fifty": 50, "sixty": 60, "seventy": 70, "eighty": 80, "ninety": 90}
 BUILDING_WORDS = {"building", "bldg", "blg", "bld", "bdg", "bldng", "b", "house", "block", "no", "number", "nr", "num",
-                  "structure", "the"}
+                  "structure", "the", "warehouse", "hangar", "dorm"}
 #: short forms people use for the same word
 FOLD = {"st": "street", "str": "street", "ave": "avenue", "av": "avenue", "rd": "road", "ln": "lane",
         "blvd": "boulevard", "dr": "drive", "pl": "place", "ct": "court", "sq": "square", "hwy": "highway",
@@ -261,14 +261,27 @@ def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
     if inter is not None:
         return inter
     scored = sorted(((s, x) for x in named if (s := _score(mw, x)) > 0), reverse=True)
-    if not scored:  # the words run together: "7eleven" for 7-eleven, "citylibrary"
-        joined = [x for x in named if "".join(fold(x)) == "".join(mw)]
+    if not scored:  # the words run together: "7eleven" for 7-eleven, "citylibrary"; or cut short
+        # together: "pohjois espa" for pohjoisesplanadi
+        m = "".join(mw)
+        joined = [x for x in named if "".join(fold(x)) == m]
+        if not joined and len(m) >= 8:
+            joined = [x for x in named if _clipped("".join(fold(x)), m)]
         return Resolved(joined[0]) if len(joined) == 1 else NotOnMap(raw)
     top = scored[0][0]
     tied = [x for s, x in scored if s >= top - 2.5]
     if len(tied) == 1:
         return Resolved(tied[0])
     return Ambiguous(raw, tuple(tied))
+
+
+def _clipped(name: str, m: str) -> bool:
+    """``m`` is ``name`` said short: most of it, its letters in order, its first six the same
+    ("pohjoisespa" for pohjoisesplanadi)."""
+    if len(m) < 0.6 * len(name) or m[:6] != name[:6]:
+        return False
+    it = iter(name)
+    return all(c in it for c in m)
 
 
 def _intersection(raw: str, mw: list[str], named: list[str]):
