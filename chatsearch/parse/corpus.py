@@ -83,7 +83,8 @@ UNKNOWN_PLACES = ("the fence", "the bins", "the dumpster", "the blue van", "the 
                   "the tennis court", "the football pitch", "the roundabout", "the crosswalk", "the traffic lights",
                   "the mailbox", "the vending machine", "the benches", "the bushes", "the alley", "the tunnel",
                   "the underpass", "the ramp", "the steps", "the fire hydrant", "the billboard", "the monument",
-                  "the construction site", "the scaffolding", "the pier", "the dock", "the taxi rank")
+                  "the construction site", "the scaffolding", "the pier", "the dock", "the taxi rank",
+                  "the containers", "the crane", "the vending machines", "the tram stop", "a bin", "the lot", "the van")
 
 REAL_BUILDINGS: tuple[str, ...] = ()
 REAL_STREETS: tuple[str, ...] = ()
@@ -218,8 +219,11 @@ COMPASS_PAIRS = {"north-east": ("north of", "east of"), "northeast": ("north of"
 OUTSIDE = ("outside", "outside of", "right outside", "just outside", "out of", "tied up outside", "waiting outside",
            "standing outside", "parked outside")
 #: words between a relation and its place that name nothing on the map
-FILLER_BEFORE = ("", "", "", "", "", "", "in the lot ", "under a car ", "on a bench ", "in the bushes ",
+FILLER_BEFORE = ("", "", "", "", "", "", "under a car ", "in the bushes ",
                  "in the corner ", "on the ground ", "on the steps ", "up against the wall ", "somewhere ")
+#: places off the map said before a relation ("in the lot behind walgreens"): the line names them
+FILLER_PLACES = {"in the lot ": ("inside", "the lot"), "on a bench ": ("at", "a bench"), "in a bin ": ("inside", "a bin"),
+                 "in the parking deck ": ("inside", "the parking deck"), "in the playground ": ("inside", "the playground")}
 #: details after a place that are not places ("3rd floor", "room 12")
 DETAILS_AFTER = ("",) * 40 + (", 2nd floor", ", 3rd floor", ", ground floor", ", room 12",
                  " by the door", ", main entrance", ", near the top", ", left side", ", gate 4", " (the big one)",
@@ -258,7 +262,8 @@ VEHICLE_WORDS = {"car": ("car", "vehicle", "sedan"), "van": ("van",), "truck": (
                  "pickup": ("pickup", "pickup truck")}
 OTHERS = ("a guard", "the guard", "a security guard", "my colleague", "a police officer", "the cops", "a man",
           "a woman", "some kids", "a jogger", "a cyclist", "a delivery guy", "a dog", "a cat", "some pigeons",
-          "a crowd", "the janitor", "a bus", "a taxi", "a van", "the other team", "a fox", "two people", "a cleaner")
+          "a crowd", "the janitor", "a bus", "a taxi", "a van", "the other team", "a fox", "two people", "a cleaner",
+          "unit 2", "unit 3", "team b", "the other robot", "robot 2", "patrol 1", "my partner")
 
 COPULA = ("is",) * 12 + ("'s",) * 4 + ("was",) * 3 + ("is", "'s", "is", "was", "is sitting", "is lying", "was left", "is located", "was dropped", "is placed",
           "was spotted", "is parked", "sits", "is hidden", "is stashed", "ended up", "was seen", "can be found",
@@ -325,6 +330,8 @@ def _neg_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun
         f"there isn't any {tgt.removeprefix('the ')} {rel_phrase} {place}", f"i can't see {pronoun} {rel_phrase} {place}",
         f"{tgt}s not {rel_phrase} {place}", f"{tgt} is not {rel_phrase} {place} anymore",
         f"there is no {tgt.removeprefix('the ')} {rel_phrase} {place}", f"i don't think {pronoun}'s {rel_phrase} {place}",
+        f"{pronoun} aint {rel_phrase} {place}", f"{tgt} aint {rel_phrase} {place}", f"{pronoun} was never {rel_phrase} {place}",
+        f"not {rel_phrase} {place}. repeat, NOT {rel_phrase} {place}", f"{tgt} is NOT {rel_phrase} {place}",
     )
     return _named(r, tgt, pronoun, named, forms)
 
@@ -581,6 +588,10 @@ class Gen:
         rel, ph = self.relation(p)
         if neg and (rel == "far from" or ph == "not far from"):  # "not far from" is near, not a negation
             rel, ph = "near", r.choice(("near", "close to"))
+        if not neg and r.random() < 0.05 and rel not in ("inside", "at"):  # "in the lot behind X": the lot is a place too
+            fp = r.choice(list(FILLER_PLACES))
+            text = _pos_phrase(r, tsay, fp + ph, surf, pronoun, named) + r.choice(DETAILS_AFTER)
+            return text, [fact(tgt, FILLER_PLACES[fp][0], False, span_of(FILLER_PLACES[fp][1])), fact(tgt, rel, neg, sp)]
         ph = (r.choice(FILLER_BEFORE) + ph).strip() if r.random() < 0.3 and rel not in ("inside", "at") else ph
         text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, surf, pronoun, named) + r.choice(DETAILS_AFTER)
         return text, [fact(tgt, rel, neg, sp)]
@@ -684,8 +695,10 @@ class Gen:
         elif u < 0.125:  # "outside 4" (not inside it), "not far from 6" (near it)
             (text, facts), kind, cat = self.framed(self.outside_near(places, targets, calls)), "observation", "outside"
         elif x < 0.16:  # the short plain lines people type most: "dog beside 2", "it's not inside tesco"
-            text, facts = self.short(places, targets, calls)
-            kind, cat = "observation", "short"
+            o = self.short(places, targets, calls)
+            if o is None:
+                return None
+            (text, facts), kind, cat = o, "observation", "short"
         elif x < 0.22:
             text, facts = self.crowd(places, targets, calls)
             kind, cat = "observation", "crowd"
@@ -726,6 +739,9 @@ class Gen:
             if c is None:
                 return None
             (text, facts), kind, cat = c, "correction", "correction"
+            if facts and r.random() < 0.1:  # a remark after it names no place
+                text += r.choice((". typing too fast", ", fat fingers", ". autocorrect", ", over", ". my mistake", " sry",
+                                  ", sorry all", ". long day"))
         elif x < 0.97:
             text, facts, kind, cat = *self.unknown_mix(places, targets, calls), "observation", "unknown"
         else:
@@ -785,6 +801,25 @@ class Gen:
                              "{pr} is {ph} {p} now", "{t} is standing {ph} {p}", "{t} is sitting {ph} {p}"))
         while tgt != targets[0] and not any(k in form for k in ("{t}", "{tb}", "{pr}")):
             form = r.choice(("{t} isn't {ph} {p}", "{tb} not {ph} {p}") if neg else ("{t} is {ph} {p}", "{tb} {ph} {p}"))
+        k = r.random()
+        if k < 0.06 or (k < 0.1 and neg):  # "item between 13 and 15" (near both); "not at 3 or 4" (neither)
+            q = self.place(places, 0.0)
+            sq = q.say(r)
+            if q.name == p.name or span_of(sq) == span_of(sp):
+                return None
+            if neg:
+                ph = "near" if rel == "far from" else ph
+                rel = "near" if rel == "far from" else rel
+                both = f"{sp}{r.choice((' or ', ' or ', ' nor ', ', ', ' and '))}{sq}"
+                text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, p=both)
+                return text, [fact(tgt, rel, True, span_of(sp)), fact(tgt, rel, True, span_of(sq))]
+            form = r.choice(("{t} is between {p} and {q}", "{tb} between {p} and {q}", "between {p} and {q}",
+                             "{pr}'s somewhere between {p} and {q}", "{t} is in between {p} and {q}",
+                             "{tb} down between {p} and {q}", "{pr}s between {p} & {q}"))
+            if tgt != targets[0] and not any(c in form for c in ("{t}", "{tb}")):
+                form = "{t} is between {p} and {q}"
+            text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, p=sp, q=sq)
+            return text, [fact(tgt, "near", False, span_of(sp)), fact(tgt, "near", False, span_of(sq))]
         if r.random() < 0.1:  # "backpack sw of building 4": two facts
             word = r.choice(list(COMPASS_PAIRS))
             ph = r.choice((f"{word} of", f"{word} of", f"to the {word} of", f"{word} from"))
@@ -793,6 +828,11 @@ class Gen:
         text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, p=sp)
         if r.random() < 0.12:
             text += r.choice(AFTER_PLACE)
+        elif not neg and r.random() < 0.06:  # where it is heading is no fact about where it is
+            q = self.place(places, 0.0)
+            if q.name != p.name and span_of(q.say(r)) != span_of(sp):
+                text += r.choice((" walking toward ", " heading towards ", " running towards ", ", moving towards ",
+                                  " going towards ", " headed for ")) + q.say(r)
         return text, [fact(tgt, rel, neg, span_of(sp))]
 
     def crowd(self, places, targets, calls):
@@ -855,12 +895,19 @@ class Gen:
         rel2, ph2 = self.relation(q)
         fix = r.choice(("sorry, i mean", "no wait,", "sorry", "i mean", "correction:", "no, sorry,", "scratch that,",
                         "er, make that", "actually", "oops,", "my bad,", "- no -", "um no", "i meant",
-                        f"wait, not {sp},", f"no, not {sp},", "wait no", "sorry, meant", "- sorry,"))
+                        f"wait, not {sp},", f"no, not {sp},", "wait no", "sorry, meant", "- sorry,", "oops", "or rather",
+                        "- my bad,", "no,", "err", "sorry i mean", "i mean,", "no sorry", "whoops", "correction,", "- correction,",
+                        "no", "or wait,", "wait, it was"))
+        head = r.choice(("{t} is {ph} {s}", "{t} is {ph} {s}", "{tb} {ph} {s}", "{t}'s {ph} {s}", "{t} was {ph} {s}"))
+        head = head.format(t=tsay, tb=tsay.removeprefix("the "), ph=ph, s=sp)
+        sep = r.choice((", ", ", ", " - ", " ", "... ", " -- "))
+        if fix.startswith("-") and sep != " ":
+            sep = " "
         if r.random() < 0.5:  # the place changes
-            text = f"{tsay} is {ph} {sp}, {fix} {sq}"
+            text = f"{head}{sep}{fix} {sq}"
             facts = [fact(tgt, rel, False, span_of(sq))]
         else:  # relation and place
-            text = f"{tsay} is {ph} {sp}, {fix} {ph2} {sq}"
+            text = f"{head}{sep}{fix} {ph2} {sq}"
             facts = [fact(tgt, rel2, False, span_of(sq))]
         return text, facts, "inline-correction"
 
@@ -882,7 +929,8 @@ class Gen:
         k = r.random()
         if k < 0.25:  # only the place
             text = lead + r.choice(("{q}", "{q}, sorry", "{q} not the other one", "it's {q}", "{q}*", "*{q}",
-                                    "wrong building, it's {q}", "that should be {q}", "{w}? no, {q}")).format(q=sq, w=sw)
+                                    "wrong building, it's {q}", "that should be {q}", "{w}? no, {q}", "just {q} actually",
+                                    "{q} only", "only {q}", "{q} actually")).format(q=sq, w=sw)
             facts = [fact(tgt, "same", False, span_of(sq))]
             if "{w}" in text or sw in text:
                 facts.append(fact(tgt, "same", True, span_of(sw)))
@@ -891,7 +939,7 @@ class Gen:
             text = lead + r.choice(("{q}, not {w}", "not {w}, {q}", "{q} not {w}", "not {w}, i meant {q}",
                                     "that's {q} not {w}", "{w} was wrong, it's {q}")).format(q=sq, w=sw)
             return (who + text).strip(), [fact(tgt, "same", False, span_of(sq)), fact(tgt, "same", True, span_of(sw))]
-        if k < 0.7:  # only the relation, in a phrase or a bare word ("west*", "west, sorry, not east")
+        if k < 0.62:  # only the relation, in a phrase or a bare word ("west*", "west, sorry, not east")
             if r.random() < 0.5:
                 rel2, relw = r.sample(list(BARE_RELATIONS), 2)
                 ph2, phw = r.choice(BARE_RELATIONS[rel2]), r.choice(BARE_RELATIONS[relw])
@@ -907,6 +955,8 @@ class Gen:
             if "{phw}" in form:
                 facts.append(fact(tgt, relw, True, "same"))
             return (who + text).strip(), facts
+        if k < 0.7:  # the polarity: "sorry, outside" (not inside), "it IS in 5", "not behind it after all"
+            return self.polarity_correction(lead, who, tgt, q, sq, rel2, ph2)
         if k < 0.78 and len(targets) > 1:  # the target: "sorry, meant the blue car"
             o = next(t for t in targets if t != tgt)
             form = r.choice(("i meant {b}", "sorry, meant {b}", "{b}, not {a}", "not {a}, {b}", "{b} i mean", "{b}*",
@@ -919,9 +969,45 @@ class Gen:
                                     "scratch that, {ph} {q}", "ignore that, it's {ph} {q}")).format(
                 ph=ph2, q=sq, t=self.who(calls, tgt))
             return text.strip(), [fact(tgt, rel2, False, span_of(sq))]
+        if r.random() < 0.3 and not w.kind == "unknown":  # "forget the park bit": the fact about that place goes
+            text = r.choice(("forget the {w} bit", "scratch the {w} part", "ignore the {w} part", "forget {w}",
+                             "drop the {w} bit", "not {w}, ignore that bit", "scratch {w}")).format(w=sw)
+            return text, [fact(tgt, "same", True, span_of(sw))]
         text = r.choice(("scratch that", "ignore that", "forget what i said", "disregard my last message",
-                         "never mind that", "cancel that last one", "sorry, ignore that", "delete that"))
+                         "never mind that", "cancel that last one", "sorry, ignore that", "delete that",
+                         "no sorry that was someone else, ignore", "ignore, wrong person", "that was someone else",
+                         "wrong target, ignore that", "ignore that, false alarm", "never mind, not them"))
         return text, []
+
+    def polarity_correction(self, lead, who, tgt, q, sq, rel, ph):
+        """A correction of whether the target is there: the relation may be said or not, the
+        place may be said or not ("same")."""
+        r = self.r
+        k = r.random()
+        if k < 0.45 and q.kind != "street":  # "outside": the target is not inside
+            if r.random() < 0.5:
+                text = r.choice(("outside", "outside, not inside", "it's outside", "outside actually", "no, outside it",
+                                 "not inside, outside", "it's outside, not in it", "outside*", "its outside not inside",
+                                 "not in it after all", "out of it, not inside", "outside of it"))
+                return (who + lead + text).strip(), [fact(tgt, "inside", True, "same")]
+            text = r.choice(("it's outside {q}", "outside {q}, not inside", "outside {q}", "it's outside {q} not in it",
+                             "outside of {q} actually")).format(q=sq)
+            return (who + lead + text).strip(), [fact(tgt, "inside", True, span_of(sq))]
+        bare = next((b for b, v in BARE_RELATIONS.items() if b == rel), None)
+        if k < 0.75:  # it is there after all
+            if bare and r.random() < 0.5:
+                text = r.choice(("it IS {b}", "it is {b} after all", "no, it's {b}", "{b} after all", "it is {b}, sorry"))
+                return (who + lead + text.format(b=r.choice(BARE_RELATIONS[bare]))).strip(), [fact(tgt, rel, False, "same")]
+            text = r.choice(("it IS {ph} {q}", "it is {ph} {q} after all", "it's {ph} {q} after all", "it is {ph} {q}, not not",
+                             "no, it IS {ph} {q}")).format(ph=ph, q=sq)
+            text = text.replace(", not not", "")
+            return (who + lead + text).strip(), [fact(tgt, rel, False, span_of(sq))]
+        if bare and r.random() < 0.5:  # it is not there after all
+            text = r.choice(("not {b} after all", "it's not {b}", "isn't {b} after all", "not {b}, sorry", "not {b}"))
+            return (who + lead + text.format(b=r.choice(BARE_RELATIONS[bare]))).strip(), [fact(tgt, rel, True, "same")]
+        text = r.choice(("it's not {ph} {q} after all", "it isn't {ph} {q}", "not {ph} {q} after all", "it's NOT {ph} {q}")).format(
+            ph=ph, q=sq)
+        return (who + lead + text).strip(), [fact(tgt, rel, True, span_of(sq))]
 
     def question(self, places, targets, calls):
         """A question about a place (its fact is what it asks about, never fused) or about the
@@ -953,6 +1039,14 @@ class Gen:
                                  "has anyone checked {ph} {p}", "anybody looked {ph} {p} yet", "ever check {ph} {p}",
                                  "what if it's {ph} {p}", "how about {ph} {p}")).format(
                     ph=ph, p=sp, t=tsay)
+            if r.random() < 0.08:  # chat shorthand: "r u near 7", "u checked behind 4?"
+                if r.random() < 0.5:
+                    text = r.choice(("r u {ph} {p}", "r u at {p} yet", "u near {p}?", "r u close to {p}", "are u at {p}",
+                                     "u at {p} yet", "r u {ph} {p} now?")).format(ph=ph, p=sp)
+                    return text, []
+                text = r.choice(("u checked {ph} {p}?", "did u check {ph} {p}", "u look {ph} {p} yet?", "u searched {ph} {p}",
+                                 "did u look {ph} {p}?")).format(ph=ph, p=sp)
+                return text, [fact(tgt, rel, False, span_of(sp))]
             if text.rstrip("?") == sp:  # "koiton talo??": about the place, no relation
                 return text, [fact(tgt, "at", False, span_of(sp))]
             if text.endswith("?") and text.split()[0] in QUESTION_STARTS and r.random() < 0.35:
@@ -986,7 +1080,12 @@ class Gen:
                              "search {ph} {p} for {t}", "go {ph} {p} and look for {t}", "robot check {ph} {p} pls",
                              "sweep the area {ph} {p}", "send the robot {ph} {p}", "could you look {ph} {p}",
                              "get over to {p}", "have a look {ph} {p}", "inspect {p}", "focus on {ph} {p}",
-                             "start {ph} {p}", "go around {p}")).format(ph=ph, p=sp, t=tsay)
+                             "start {ph} {p}", "go around {p}", "all units hold at {p}", "hold at {p}",
+                             "wait at {p}", "all units to {p}", "meet me at {p}", "stay {ph} {p}")).format(ph=ph, p=sp, t=tsay)
+            if r.random() < 0.12:  # where not to go is an order too, not a report
+                text = r.choice(("don't go {ph} {p}", "dont go near {p}", "stay away from {p}", "avoid {p}",
+                                 "don't bother with {p}", "dont search {ph} {p}", "do not enter {p}", "keep clear of {p}",
+                                 "skip {p} for now", "don't go into {p}", "stop going to {p}")).format(ph=ph, p=sp)
             return text, []
         text = r.choice(("stop", "stop there", "come back", "hurry up", "keep looking", "wait", "hold on", "turn around",
                          "go faster", "return to base", "resume the search", "pause", "keep going", "search everywhere",
@@ -1309,6 +1408,21 @@ class Gen:
         text = r.choice(forms).format(h=r.choice(HEDGES), t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, p=sp,
                                       c=r.choice(COPULA))
         facts = [fact(tgt, rel, neg, P)]
+        streets = [q for q in places if q.kind == "street"]
+        if streets and r.random() < 0.3:  # "on bulevardi outside g18", "outside barley house on 6th"
+            st = r.choice(streets)
+            ss = st.say(r)
+            on = r.choice(("on", "on", "parked on", "out on"))
+            if r.random() < 0.5:
+                text = r.choice(("{t} is {on} {s} {ph} {p}", "{tb} {on} {s} {ph} {p}", "{t} is {on} {s}, {ph} {p}",
+                                 "{t} is {on} {s} right {ph} {p}")).format(t=tsay, tb=tsay.removeprefix("the "), on=on,
+                                                                            s=ss, ph=ph, p=sp)
+            else:
+                text = r.choice(("{pr}s {ph} {p} {on} {s}", "{t} is {ph} {p} {on} {s}", "{tb} {ph} {p}, {on} {s}")).format(
+                    t=tsay, tb=tsay.removeprefix("the "), pr=pron, on=on, s=ss, ph=ph, p=sp)
+            if tgt != targets[0] and tsay not in text and tsay.removeprefix("the ") not in text:
+                return None
+            return text, [fact(tgt, "at", False, span_of(ss))] + facts
         if r.random() < 0.25:  # and another place, or the inside said too
             if rel == "inside" and r.random() < 0.4:
                 text += r.choice((", not inside", ", not in it", " - not inside it", ", it's not inside"))
