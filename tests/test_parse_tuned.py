@@ -14,7 +14,7 @@ from chatsearch.parse.corpus import generate
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
 from chatsearch.parse.spans import spans, words
 from chatsearch.parse.tuned import answer_fits, build_utterance, grammar_for, read_answer
-from chatsearch.parse.utterance import Fact, apply_correction
+from chatsearch.parse.utterance import Fact, apply_correction, said_before
 from chatsearch.vocab import Observation
 
 NAMES = ["city library", "claudia taylor johnson hall", "taylor hall", "mannerheimintie", "mannerheiminaukio",
@@ -189,6 +189,47 @@ def test_corpus_says_outside_and_not_far_from_as_people_mean_them():
             assert ("near", False) in said and ("far from", True) not in said, e
         elif re.search(r"\boutside\b", e.sentence.lower()):
             assert ("inside", True) in said and ("inside", False) not in said, e
+
+
+def test_the_model_reads_what_the_line_before_said():
+    from chatsearch.parse.finetune import prompt_text
+
+    before = said_before([Observation("person", "south of", "building 21"), ("bag", "inside", "kiasma", True)])
+    assert before == "person south of building 21; bag not inside kiasma"
+    assert prompt_text("south of 22, over", ["person"], before) == \
+        "targets: person\nbefore: person south of building 21; bag not inside kiasma\nsouth of 22, over\n>>"
+    assert prompt_text("south of 22", ["person"]) == "targets: person\nsouth of 22\n>>"
+
+
+def test_corpus_lines_before_make_no_report_a_correction():
+    """A correction that no word marks as one ("south of 22" after "south of 21") always has its
+    line before; a report's line before never says its target with its relation."""
+    ex = generate(3000, seed=7)
+    assert sum(1 for e in ex if e.category == "correction" and e.before) > 60
+    assert sum(1 for e in ex if e.category != "correction" and e.before) > 300
+    for e in ex:
+        kind, facts = read_answer(" " + e.answer, e.targets)
+        before = {(f.target, f.relation) for f in read_answer(" observation | " + " | ".join(
+            _as_fact(x, e.targets) for x in e.before.split("; ")), e.targets)[1]} if e.before else set()
+        if kind == "observation":
+            assert not before & {(f.target, f.relation) for f in facts}, e
+        cues = ("sorry", "scratch", "ignore", "actually", "no", "not", "wait", "mean", "oops", "bad", "correction",
+                "wrong", "make", "only", "after", "outside", "should", "forget", "drop", "previous", "i", "um", "*", "!!")
+        if kind == "correction" and facts and all(f.relation != "same" and f.place != "same" for f in facts) \
+                and not set(re.findall(r"[a-z]+|\*|!!", e.sentence.lower())) & set(cues):
+            assert e.before, e
+
+
+def _as_fact(said: str, targets) -> str:
+    """"bag not inside kiasma" as an answer's fact ("bag not inside @ kiasma")."""
+    from chatsearch.vocab import RELATIONS
+
+    t = next(t for t in sorted(targets, key=len, reverse=True) if said.startswith(t + " "))
+    rest = said[len(t) + 1:]
+    neg = rest.startswith("not ")
+    rest = rest.removeprefix("not ")
+    rel = next(r for r in sorted(RELATIONS, key=len, reverse=True) if rest.startswith(r + " "))
+    return f"{t} {'not ' if neg else ''}{rel} @ {rest[len(rel) + 1:]}"
 
 
 # --- the real model ----------------------------------------------------------------------------

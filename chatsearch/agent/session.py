@@ -390,7 +390,7 @@ class SearchSession:
                     res.about = []
                 obs = []
             elif hasattr(self.parser, "parse_utterance"):
-                ctx = replace(self.ctx, last_landmark=prev[-1].landmark if prev else None)
+                ctx = replace(self.ctx, last_landmark=prev[-1].landmark if prev else None, before=tuple(prev))
                 u = self.parser.parse_utterance(text, ctx)
                 res.utterance, res.kind, res.notes = u, u.kind, u.notes()
                 res.about = self.ctx.canonical_observations(u.about)

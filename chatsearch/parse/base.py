@@ -32,6 +32,8 @@ class ParseContext:
     aliases: dict = field(default_factory=dict, compare=False, hash=False)  # alias -> canonical id
     last_landmark: str | None = field(default=None, compare=False, hash=False)  # what "it" / "there" may mean
     kinds: dict = field(default_factory=dict, compare=False, hash=False)  # canonical id -> landmark kind
+    #: what the chat holds from the line before (a correction corrects it; the tuned model reads it)
+    before: tuple = field(default=(), compare=False, hash=False)
 
     @classmethod
     def from_map(cls, m, targets=DEFAULT_TARGETS, kinds=None) -> "ParseContext":

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from chatsearch.parse.spans import strip_article, words
-from chatsearch.parse.utterance import target_of
+from chatsearch.parse.utterance import said_before, target_of
 
 # --- what a place is called ---------------------------------------------------------------------
 
@@ -487,9 +487,11 @@ class Example:
     targets: list[str]
     answer: str
     category: str
+    before: str = ""  # what the line before said (``utterance.said_before``), when the model is shown it
 
     def to_dict(self) -> dict:
-        return {"sentence": self.sentence, "targets": self.targets, "answer": self.answer, "category": self.category}
+        return {"sentence": self.sentence, "targets": self.targets, "answer": self.answer, "category": self.category,
+                "before": self.before}
 
 
 def fact(tg: str, rel: str, neg: bool, span: str) -> str:
@@ -675,6 +677,7 @@ class Gen:
 
     def line(self):
         r = self.r
+        self.before, self.needs_before = [], False
         places = make_places(r)
         targets, calls = make_targets(r)
         u = r.random()
@@ -770,12 +773,47 @@ class Gen:
         if contradicts(facts):
             return None
         answer = " | ".join([kind] + facts)
+        before = self.line_before(kind, facts, places, targets)
         # every place must be a span of the sentence's words
         from chatsearch.parse.spans import spans as _spans
         sps = set(_spans(text))
         if any(f.rsplit(" @ ", 1)[1] not in sps and f.rsplit(" @ ", 1)[1] != "same" for f in facts):
             return None
-        return Example(text, targets, answer, cat)
+        return Example(text, targets, answer, cat, before)
+
+    def line_before(self, kind, facts, places, targets) -> str:
+        """What the chat shows the model of the line before: most corrections the fact they
+        correct; other lines now and then some fact about anything that shares no target and
+        relation with theirs (so a line before never makes a report a correction)."""
+        r = self.r
+        if kind == "correction":
+            if not self.before or (r.random() < 0.2 and not self.needs_before):  # the chat's first line
+                return ""
+            before = list(self.before)
+            if r.random() < 0.2:  # another fact of the line before, not the one corrected
+                p = r.choice(places)
+                rel = r.choice([x for x in REL_PHRASES if p.kind != "street" or x in STREET_OK])
+                if all(p.name != b[2] for b in before):
+                    before.insert(0, (r.choice(targets), rel, p.name, rel != "far from" and r.random() < 0.2))
+            return said_before(before)
+        if r.random() > 0.2:
+            return ""
+        said = set()
+        for f in facts:
+            t = target_of(f, targets)
+            if t:
+                said.add((t, f.split(" @ ")[0][len(t) + 1:].removeprefix("not ")))
+        out = []
+        for _ in range(r.choice((1, 1, 2))):
+            p = r.choice(places)
+            if p.kind == "unknown":
+                continue
+            rel = r.choice([x for x in REL_PHRASES if p.kind != "street" or x in STREET_OK])
+            t = r.choice(targets)
+            if (t, rel) in said:  # "south of 22" after "south of 21" would read as its correction
+                continue
+            out.append((t, rel, p.name, rel != "far from" and r.random() < 0.25))
+        return said_before(out)
 
     def short(self, places, targets, calls):
         """One fact in a few words, as typed in a hurry; any target of the scenario."""
@@ -927,6 +965,8 @@ class Gen:
                          "wait no ", "make that "))
         who = "" if tgt == targets[0] or len(targets) == 1 else self.who(calls, tgt) + " "
         k = r.random()
+        # what the line before said: the fact this line corrects (last), now and then another first
+        self.before = [(tgt, relw, w.name, False)]
         if k < 0.25:  # only the place
             text = lead + r.choice(("{q}", "{q}, sorry", "{q} not the other one", "it's {q}", "{q}*", "*{q}",
                                     "wrong building, it's {q}", "that should be {q}", "{w}? no, {q}", "just {q} actually",
@@ -954,24 +994,30 @@ class Gen:
             facts = [fact(tgt, rel2, False, "same")]
             if "{phw}" in form:
                 facts.append(fact(tgt, relw, True, "same"))
+            self.before = [(tgt, relw, self.place_for(places, relw).name, False)]
             return (who + text).strip(), facts
         if k < 0.7:  # the polarity: "sorry, outside" (not inside), "it IS in 5", "not behind it after all"
-            return self.polarity_correction(lead, who, tgt, q, sq, rel2, ph2)
+            return self.polarity_correction(places, lead, who, tgt, q, sq, rel2, ph2)
         if k < 0.78 and len(targets) > 1:  # the target: "sorry, meant the blue car"
             o = next(t for t in targets if t != tgt)
             form = r.choice(("i meant {b}", "sorry, meant {b}", "{b}, not {a}", "not {a}, {b}", "{b} i mean", "{b}*",
                              "sorry {b} not {a}", "wrong one, it's {b}", "that was {b}, not {a}", "i mean {b}"))
             text = (lead if not form.startswith(("i mean", "sorry")) else "") + form.format(
                 a=self.who(calls, o), b=self.who(calls, tgt))
+            self.before = [(o, relw, w.name, False)]
             return text.strip(), [fact(tgt, "same", False, "same")]
         if k < 0.94:  # a whole new fact
-            text = lead + r.choice(("it's {ph} {q}", "{ph} {q}", "it is {ph} {q} actually", "{t} is {ph} {q}",
-                                    "scratch that, {ph} {q}", "ignore that, it's {ph} {q}")).format(
-                ph=ph2, q=sq, t=self.who(calls, tgt))
+            form = r.choice(("it's {ph} {q}", "{ph} {q}", "it is {ph} {q} actually", "{t} is {ph} {q}",
+                             "scratch that, {ph} {q}", "ignore that, it's {ph} {q}"))
+            text = lead + form.format(ph=ph2, q=sq, t=self.who(calls, tgt))
+            if not lead.strip() and form in ("it's {ph} {q}", "{ph} {q}", "{t} is {ph} {q}"):
+                # no word says it corrects: only the line before does ("south of 22" after "south of 21")
+                self.before, self.needs_before = [(tgt, rel2, w.name, False)], True
             return text.strip(), [fact(tgt, rel2, False, span_of(sq))]
         if r.random() < 0.3 and not w.kind == "unknown":  # "forget the park bit": the fact about that place goes
             text = r.choice(("forget the {w} bit", "scratch the {w} part", "ignore the {w} part", "forget {w}",
                              "drop the {w} bit", "not {w}, ignore that bit", "scratch {w}")).format(w=sw)
+            self.before = [(tgt, rel2, q.name, False), (tgt, relw, w.name, False)][::r.choice((1, -1))]
             return text, [fact(tgt, "same", True, span_of(sw))]
         text = r.choice(("scratch that", "ignore that", "forget what i said", "disregard my last message",
                          "never mind that", "cancel that last one", "sorry, ignore that", "delete that",
@@ -979,12 +1025,19 @@ class Gen:
                          "wrong target, ignore that", "ignore that, false alarm", "never mind, not them"))
         return text, []
 
-    def polarity_correction(self, lead, who, tgt, q, sq, rel, ph):
+    def place_for(self, places, rel):
+        """A place of the map that ``rel`` may be said of (a street has no inside)."""
+        ok = [p for p in places if p.kind != "street" or rel in STREET_OK]
+        return self.r.choice(ok or places)
+
+    def polarity_correction(self, places, lead, who, tgt, q, sq, rel, ph):
         """A correction of whether the target is there: the relation may be said or not, the
         place may be said or not ("same")."""
         r = self.r
         k = r.random()
+        before_at = q if r.random() < 0.5 else self.place_for(places, rel)  # the place the line before named
         if k < 0.45 and q.kind != "street":  # "outside": the target is not inside
+            self.before = [(tgt, "inside", before_at.name if before_at.kind != "street" else q.name, False)]
             if r.random() < 0.5:
                 text = r.choice(("outside", "outside, not inside", "it's outside", "outside actually", "no, outside it",
                                  "not inside, outside", "it's outside, not in it", "outside*", "its outside not inside",
@@ -992,8 +1045,11 @@ class Gen:
                 return (who + lead + text).strip(), [fact(tgt, "inside", True, "same")]
             text = r.choice(("it's outside {q}", "outside {q}, not inside", "outside {q}", "it's outside {q} not in it",
                              "outside of {q} actually")).format(q=sq)
+            self.before = [(tgt, "inside", q.name, False)]
             return (who + lead + text).strip(), [fact(tgt, "inside", True, span_of(sq))]
         bare = next((b for b, v in BARE_RELATIONS.items() if b == rel), None)
+        neg_before = k < 0.75
+        self.before = [(tgt, rel, before_at.name, neg_before)]
         if k < 0.75:  # it is there after all
             if bare and r.random() < 0.5:
                 text = r.choice(("it IS {b}", "it is {b} after all", "no, it's {b}", "{b} after all", "it is {b}, sorry"))
@@ -1001,12 +1057,14 @@ class Gen:
             text = r.choice(("it IS {ph} {q}", "it is {ph} {q} after all", "it's {ph} {q} after all", "it is {ph} {q}, not not",
                              "no, it IS {ph} {q}")).format(ph=ph, q=sq)
             text = text.replace(", not not", "")
+            self.before = [(tgt, rel, q.name, True)]
             return (who + lead + text).strip(), [fact(tgt, rel, False, span_of(sq))]
         if bare and r.random() < 0.5:  # it is not there after all
             text = r.choice(("not {b} after all", "it's not {b}", "isn't {b} after all", "not {b}, sorry", "not {b}"))
             return (who + lead + text.format(b=r.choice(BARE_RELATIONS[bare]))).strip(), [fact(tgt, rel, True, "same")]
         text = r.choice(("it's not {ph} {q} after all", "it isn't {ph} {q}", "not {ph} {q} after all", "it's NOT {ph} {q}")).format(
             ph=ph, q=sq)
+        self.before = [(tgt, rel, q.name, False)]
         return (who + lead + text).strip(), [fact(tgt, rel, True, span_of(sq))]
 
     def question(self, places, targets, calls):

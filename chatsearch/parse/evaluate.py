@@ -106,7 +106,7 @@ def fused_after(parser: Parser, r: Record) -> tuple[Utterance, list[Observation]
     if r.previous:
         before = utterance_of(parser, r.previous, r.context).fusable()
         if before:
-            ctx = replace(ctx, last_landmark=before[-1].landmark)
+            ctx = replace(ctx, last_landmark=before[-1].landmark, before=tuple(before))
     u = utterance_of(parser, r.sentence, ctx)
     fused = u.fusable(before) if u.kind == "correction" else before + u.fusable()
     return u, fused, before

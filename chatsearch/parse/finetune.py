@@ -31,9 +31,11 @@ LORA_TARGETS = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", 
 END = "<|im_end|>"
 
 
-def prompt_text(sentence: str, targets) -> str:
-    """What the tuned model reads: the scenario's targets and the sentence (``spans.clean``)."""
-    return f"targets: {', '.join(targets)}\n{clean(sentence)}\n>>"
+def prompt_text(sentence: str, targets, before: str = "") -> str:
+    """What the tuned model reads: the scenario's targets, what the line before said
+    (``utterance.said_before``; a correction corrects it) and the sentence (``spans.clean``)."""
+    head = f"targets: {', '.join(targets)}\n" + (f"before: {before}\n" if before else "")
+    return f"{head}{clean(sentence)}\n>>"
 
 
 class TrainDepsMissing(ChatsearchError):
@@ -59,7 +61,7 @@ def load_base(gguf_path: Path):
 
 
 def encode(tok, ex) -> tuple[list[int], list[int]]:
-    p = tok(prompt_text(ex.sentence, ex.targets), add_special_tokens=False)["input_ids"]
+    p = tok(prompt_text(ex.sentence, ex.targets, ex.before), add_special_tokens=False)["input_ids"]
     a = tok(" " + ex.answer, add_special_tokens=False)["input_ids"] + [tok.convert_tokens_to_ids(END)]
     return p + a, [-100] * len(p) + a
 

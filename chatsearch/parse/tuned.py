@@ -301,7 +301,9 @@ class TunedParser:
 
         from chatsearch.parse.finetune import prompt_text
 
-        prompt = self.prefix + prompt_text(text, ctx.targets)
+        from chatsearch.parse.utterance import said_before
+
+        prompt = self.prefix + prompt_text(text, ctx.targets, said_before(ctx.before))
         n = len(self.llm.tokenize(prompt.encode("utf-8"), add_bos=False))
         if n + self.max_tokens > N_CTX:
             from chatsearch.parse.base import InputTooLong

@@ -104,6 +104,16 @@ class Utterance:
                 "kind_share": dict(self.kind_share)}
 
 
+def said_before(facts) -> str:
+    """The facts of the line before as the tuned model reads them: "bag near building 4; bag
+    not inside kiasma" (``Observation`` s, or (target, relation, place, negated) tuples)."""
+    out = []
+    for f in facts:
+        t, rel, place, neg = (f.target, f.relation, f.landmark, f.negated) if isinstance(f, Observation) else f
+        out.append(f"{t} {'not ' if neg else ''}{rel} {place}")
+    return "; ".join(out)
+
+
 def target_of(fact: str, targets) -> str | None:
     """The target a written fact starts with ("red car not near @ 4": *red car*), or None."""
     return next((t for t in sorted(targets, key=len, reverse=True) if fact.startswith(t + " ")), None)
