@@ -350,3 +350,29 @@ def test_bad_ask_options_are_one_line_exit_2(capsys):
         assert e.value.code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "Traceback" not in err[0], err
+
+
+class _Recording:
+    """A parser that reports the bag near the map's first landmark and keeps what each line
+    was told of the line before."""
+
+    def __init__(self):
+        self.before = []
+
+    def parse_utterance(self, text, ctx):
+        from chatsearch.parse.utterance import Utterance
+
+        self.before.append(ctx.before)
+        return Utterance(text=text, kind="observation", observations=[Observation("bag", "near", ctx.landmarks[0])])
+
+    def parse(self, text, ctx):
+        return self.parse_utterance(text, ctx).observations
+
+
+def test_the_parser_is_told_what_the_line_before_said(expert):
+    p = _Recording()
+    s = session((p, expert))
+    s.say("the bag is near the first place")
+    s.say("south of 22, over")
+    assert p.before[0] == ()
+    assert [o.relation for o in p.before[1]] == ["near"] and p.before[1][0].target == "bag"
