@@ -201,6 +201,19 @@ def test_the_model_reads_what_the_line_before_said():
     assert prompt_text("south of 22", ["person"]) == "targets: person\nsouth of 22\n>>"
 
 
+def test_only_an_adapter_trained_so_is_shown_the_line_before(tmp_path):
+    from chatsearch.parse.tuned import adapter_reads_before
+
+    new, old, run = tmp_path / "new.gguf", tmp_path / "old.gguf", tmp_path / "run"
+    (tmp_path / "new.json").write_text(json.dumps({"prompt": "targets+before"}))
+    (tmp_path / "old.json").write_text(json.dumps({"steps": 1125}))
+    run.mkdir()
+    (run / "train_meta.json").write_text(json.dumps({"prompt": "targets+before"}))
+    assert adapter_reads_before(new) and not adapter_reads_before(old) and not adapter_reads_before(None)
+    assert adapter_reads_before(run / "parser-lora.gguf")
+    assert not adapter_reads_before(tmp_path / "none" / "x.gguf")
+
+
 def test_corpus_lines_before_make_no_report_a_correction():
     """A correction that no word marks as one ("south of 22" after "south of 21") always has its
     line before; a report's line before never says its target with its relation."""

@@ -31,6 +31,11 @@ LORA_TARGETS = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", 
 END = "<|im_end|>"
 
 
+#: the prompt's style, in the adapter's metadata ("prompt"): the tuned parser shows the line before
+#: only to an adapter trained so (``tuned.adapter_reads_before``)
+PROMPT = "targets+before"
+
+
 def prompt_text(sentence: str, targets, before: str = "") -> str:
     """What the tuned model reads: the scenario's targets, what the line before said
     (``utterance.said_before``; a correction corrects it) and the sentence (``spans.clean``)."""
@@ -180,7 +185,8 @@ def train_adapter(out: Path, n_examples: int = 12000, epochs: float = 1.0, batch
 
     meta = {"base": gguf_path.name, "corpus_digest": corpus_digest(n_examples, seed), "rank": rank, "alpha": alpha, "examples": n_examples, "steps": done,
             "batch": batch, "lr": lr, "seed": seed, "train_minutes": round((time.time() - t1) / 60, 1),
-            "trainable_parameters": n_train, "precision": precision, "threads": threads, "history": history}
+            "trainable_parameters": n_train, "precision": precision, "threads": threads, "prompt": PROMPT,
+            "history": history}
     (out / "train_meta.json").write_text(json.dumps(meta, indent=1))
     base_dir = out / "base-config"
     base_dir.mkdir(exist_ok=True)

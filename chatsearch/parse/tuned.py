@@ -60,6 +60,21 @@ def default_adapter() -> Path:
     return models_dir() / ADAPTER_FILE
 
 
+def adapter_reads_before(adapter: Path | None) -> bool:
+    """Whether ``adapter`` was trained on prompts with the line before (``finetune.PROMPT``): its
+    metadata says so (``X.json`` beside ``X.gguf``, or a run's ``train_meta.json``); an adapter
+    without metadata, or the base model alone, is shown the sentence only."""
+    if adapter is None:
+        return False
+    for meta in (adapter.with_suffix(".json"), adapter.parent / "train_meta.json"):
+        if meta.is_file():
+            try:
+                return json.loads(meta.read_text()).get("prompt") == "targets+before"
+            except (OSError, ValueError):
+                return False
+    return False
+
+
 def _lit(s: str) -> str:
     return json.dumps(s, ensure_ascii=False)
 
@@ -284,6 +299,7 @@ class TunedParser:
                              verbose=False)
         except (ValueError, RuntimeError) as e:
             raise ModelNotFound(f"{self.model_path}: llama.cpp cannot load it ({e}); is the file complete?") from None
+        self.reads_before = adapter_reads_before(self.adapter)  # the prompt shows the line before
         self.max_tokens = max_tokens
         #: decode without the grammar first and keep the answer when it fits the grammar (the
         #: same answer as decoding under it: ``answer_fits``); else decode again under it
@@ -303,7 +319,7 @@ class TunedParser:
 
         from chatsearch.parse.utterance import said_before
 
-        prompt = self.prefix + prompt_text(text, ctx.targets, said_before(ctx.before))
+        prompt = self.prefix + prompt_text(text, ctx.targets, said_before(ctx.before) if self.reads_before else "")
         n = len(self.llm.tokenize(prompt.encode("utf-8"), add_bos=False))
         if n + self.max_tokens > N_CTX:
             from chatsearch.parse.base import InputTooLong
@@ -349,7 +365,7 @@ class TunedParser:
         from chatsearch.registry import file_digest
 
         return {"gguf": file_digest(self.model_path), "adapter": file_digest(self.adapter) if self.adapter else None,
-                "prefix": hashlib.sha256(self.prefix.encode()).hexdigest()[:16]}
+                "prefix": hashlib.sha256(self.prefix.encode()).hexdigest()[:16], "reads_before": self.reads_before}
 
     def parse(self, text: str, context: ParseContext) -> list[Observation]:
         return observations_or_raise(self.parse_utterance(text, context), context)
