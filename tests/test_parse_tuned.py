@@ -23,7 +23,7 @@ NAMES = ["city library", "claudia taylor johnson hall", "taylor hall", "mannerhe
          "world trade center helsinki", "pörssitalo"]
 LMS = tuple([f"building {k}" for k in range(1, 15)] + NAMES)
 #: well under the shipped adapter's measured accuracy, checked on every fourth record
-#: (docs/parsing.md: 88.0 % on parse_external_dev.jsonl, 98.7 % on parse_dev.jsonl)
+#: (docs/parsing.md: 89.5 % on parse_external_dev.jsonl, 98.7 % on parse_dev.jsonl)
 FLOORS = {"parse_external_dev.jsonl": 0.7, "parse_dev.jsonl": 0.9}
 
 
