@@ -58,6 +58,16 @@ def test_resolve_takes_names_run_together_and_short_for_station():
     assert resolve("pohjois espa", esp) == Resolved("pohjoisesplanadi")  # both words cut short, run together
     assert resolve("etela espa", esp) == Resolved("eteläesplanadi")
     assert resolve("warehouse 4", esp) == Resolved("building 4")
+    hki = ("building 3", "mannerheimintie", "aleksanterinkatu", "sofiankatu", "keskuskatu", "rauhankatu",
+           "snellmaninkatu", "pohjoisesplanadi", "eteläesplanadi", "aleksanterinkatu & sofiankatu",
+           "aleksanterinkatu & keskuskatu", "rauhankatu & snellmaninkatu")
+    assert resolve("mansku", hki) == Resolved("mannerheimintie")  # what Helsinki people call it
+    assert resolve("aleksi", hki) == Resolved("aleksanterinkatu")
+    assert isinstance(resolve("espa", hki), Ambiguous)  # north or south esplanadi: ask
+    assert resolve("aleksi & sofiankatu corner", hki) == Resolved("aleksanterinkatu & sofiankatu")
+    assert resolve("aleksi keskuskatu corner", hki) == Resolved("aleksanterinkatu & keskuskatu")
+    assert resolve("rauhankatu snellmaninkatu corner", hki) == Resolved("rauhankatu & snellmaninkatu")
+    assert isinstance(resolve("corner simonkatu", hki), NotOnMap)  # a street the map does not have
 
 
 def test_resolve_asks_rather_than_guess_and_says_what_is_not_there():

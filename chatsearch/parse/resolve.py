@@ -54,6 +54,10 @@ GLOSS = {"talo": "house", "kirkko": "church", "tuomiokirkko": "cathedral", "kapp
          "tunneli": "tunnel", "hotelli": "hotel", "ravintola": "restaurant", "kahvila": "cafe", "kirja": "book",
          "rauta": "iron", "hopea": "silver", "kulta": "gold", "kivi": "stone", "torni": "tower", "pyhän": "holy",
          "kolminaisuuden": "trinity", "oikeus": "court", "korkein": "supreme", "hallinto": "administrative"}
+#: what Helsinki people call some streets and places: the nickname stands for the name's word
+NICKNAMES = {"mansku": "mannerheimintie", "aleksi": "aleksanterinkatu", "espa": "esplanadi",
+             "stokkari": "stockmann", "stocka": "stockmann", "stokka": "stockmann", "rautsikka": "rautatientori",
+             "kaivari": "kaivopuisto", "hesari": "helsinginkatu", "steissi": "rautatieasema"}
 #: words that say what kind of place, not which one: alone they fit every place of that kind
 GENERIC = {"street", "avenue", "road", "lane", "boulevard", "drive", "way", "place", "court", "square", "highway",
            "hall", "house", "tower", "building", "block", "center", "church", "chapel", "cathedral", "library",
@@ -243,7 +247,7 @@ def _score(mw: list[str], name: str) -> float:
 def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
     """``Resolved``, ``Ambiguous``, ``NotOnMap`` or ``Reference`` for ``phrase`` (module doc)."""
     raw = phrase.strip()
-    mw = fold(raw)
+    mw = _nicknamed(fold(raw))
     while len(mw) > 1 and mw[0] in ("not", "no"):  # "not target, costco": the name is after the "not"
         mw = mw[1:]
         raw = raw.split(None, 1)[1] if " " in raw else raw
@@ -275,6 +279,11 @@ def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
     return Ambiguous(raw, tuple(tied))
 
 
+def _nicknamed(words: list[str]) -> list[str]:
+    """A mention's words with Helsinki nicknames said in full ("mansku" -> mannerheimintie)."""
+    return [NICKNAMES.get(w, w) for w in words]
+
+
 def _clipped(name: str, m: str) -> bool:
     """``m`` is ``name`` said short: most of it, its letters in order, its first six the same
     ("pohjoisespa" for pohjoisesplanadi)."""
@@ -292,10 +301,17 @@ def _intersection(raw: str, mw: list[str], named: list[str]):
         return None
     bare = re.sub(r"^(?:the\s+)?(?:street\s+)?(?:corner|intersection|junction|crossing|crossroads)\s+(?:of\s+)?", "",
                   raw.lower().strip())  # "the corner of 6th and lavaca"
+    bare = re.sub(r"\s+(?:corner|intersection|junction|crossing|crossroads)$", "", bare)  # "rauhankatu snellmaninkatu corner"
     parts = re.split(r"\s*(?:\band\b|&|/|\+)\s*", bare)
-    cands = []
     if len(parts) == 2 and all(parts):
-        pa, pb = fold(parts[0]), fold(parts[1])
+        splits = [(_nicknamed(fold(parts[0])), _nicknamed(fold(parts[1])))]
+    elif len(parts) == 1 and re.search(r"\b(?:corner|intersection|junction|crossing)\b", raw.lower()):
+        ws = _nicknamed(fold(bare))  # two streets side by side, said to be a corner: every way to cut them in two
+        splits = [(ws[:i], ws[i:]) for i in range(1, len(ws))]
+    else:
+        splits = []
+    cands = []
+    for pa, pb in splits:
         for c in corners:
             a, b = c.split(" & ", 1)
             s = max(min(_score(pa, a), _score(pb, b)), min(_score(pa, b), _score(pb, a)))
