@@ -64,12 +64,14 @@ def adapter_reads_before(adapter: Path | None) -> bool:
     """Whether ``adapter`` was trained on prompts with the line before (``finetune.PROMPT``): its
     metadata says so (``X.json`` beside ``X.gguf``, or a run's ``train_meta.json``); an adapter
     without metadata, or the base model alone, is shown the sentence only."""
+    from chatsearch.parse.finetune import PROMPT
+
     if adapter is None:
         return False
     for meta in (adapter.with_suffix(".json"), adapter.parent / "train_meta.json"):
         if meta.is_file():
             try:
-                return json.loads(meta.read_text()).get("prompt") == "targets+before"
+                return json.loads(meta.read_text()).get("prompt") == PROMPT
             except (OSError, ValueError):
                 return False
     return False
@@ -316,7 +318,6 @@ class TunedParser:
         from llama_cpp import LlamaGrammar, LogitsProcessorList
 
         from chatsearch.parse.finetune import prompt_text
-
         from chatsearch.parse.utterance import said_before
 
         prompt = self.prefix + prompt_text(text, ctx.targets, said_before(ctx.before) if self.reads_before else "")
