@@ -371,6 +371,18 @@ def test_cli_parse_with_landmarks_and_details(tmp_path, capsys):
     assert s["accuracy"] == sum(r["ok"] for r in rows) / 2 and s["dangerous"] == sum(bool(r["dangerous"]) for r in rows)
 
 
+@pytest.mark.llm
+def test_cli_parse_dialogue_reads_each_line_with_the_one_before(capsys):
+    from chatsearch.cli import main
+
+    lines = ["the bag is south of building 2", "sorry, 3 not 2"]
+    assert main(["parse", "--json", "--dialogue", "--landmarks", "building 1,building 2,building 3", *lines]) == 0
+    first, second = (json.loads(x) for x in capsys.readouterr().out.splitlines())
+    assert first["observations"] == [{"target": "bag", "relation": "south of", "landmark": "building 2", "negated": False}]
+    assert second["kind"] == "correction", second["raw"]
+    assert second["observations"] == [{"target": "bag", "relation": "south of", "landmark": "building 3", "negated": False}]
+
+
 @pytest.mark.slow
 def test_cli_landmarks_bad_input_one_line(tmp_path):
     import subprocess

@@ -28,9 +28,20 @@ def _parse(args) -> int:
     parser = make_parser(args)
     lines = args.sentences or [ln.rstrip("\n") for ln in sys.stdin]
     status = 0
+    last: list = []  # --dialogue: what the line before left fused, as the chat holds it
     for text in lines:
-        u = utterance_of(parser, text, ctx)
-        obs = ctx.canonical_observations(u.fusable())
+        if args.dialogue:
+            from dataclasses import replace
+
+            line_ctx = replace(ctx, before=tuple(last), last_landmark=last[-1].landmark if last else None)
+            u = utterance_of(parser, text, line_ctx)
+            fused = u.fusable(last) if u.kind == "correction" else u.fusable()
+            if u.kind in ("observation", "correction") and (fused or u.kind == "correction"):
+                last = fused
+            obs = ctx.canonical_observations(fused)
+        else:
+            u = utterance_of(parser, text, ctx)
+            obs = ctx.canonical_observations(u.fusable())
         if u.unknown and not obs:
             status = 2
         if args.json:
@@ -100,6 +111,9 @@ def add(sub) -> None:
                     help="the place names to use instead of a map: 'a,b,c', or a JSON file with a list of names "
                     "(or an object with \"landmarks\")")
     pa.add_argument("--targets", default="bag", help="comma-separated targets of the scenario")
+    pa.add_argument("--dialogue", action="store_true",
+                    help="the sentences are one conversation: each is read with what the line before left (as the "
+                         "chat does), and a correction prints the facts as corrected")
     parser_args(pa)
     pa.add_argument("--json", action="store_true", help="JSON lines")
     pa.set_defaults(func=_parse)
