@@ -10,6 +10,8 @@ from chatsearch.errors import ChatsearchError
 
 
 def _parse(args) -> int:
+    from dataclasses import replace
+
     from chatsearch.parse.base import ParseContext, context_from_names
     from chatsearch.parse.evaluate import utterance_of
 
@@ -31,11 +33,9 @@ def _parse(args) -> int:
     last: list = []  # --dialogue: what the line before left fused, as the chat holds it
     for text in lines:
         if args.dialogue:
-            from dataclasses import replace
-
             line_ctx = replace(ctx, before=tuple(last), last_landmark=last[-1].landmark if last else None)
             u = utterance_of(parser, text, line_ctx)
-            fused = u.fusable(last) if u.kind == "correction" else u.fusable()
+            fused = u.fusable(last)  # a correction's facts as corrected; a report's own
             if u.kind in ("observation", "correction") and (fused or u.kind == "correction"):
                 last = fused
             obs = ctx.canonical_observations(fused)

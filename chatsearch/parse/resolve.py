@@ -293,19 +293,21 @@ def _clipped(name: str, m: str) -> bool:
     return all(c in it for c in m)
 
 
+CORNER = "(?:corner|intersection|junction|crossing|crossroads)"  # words that say two streets meet
+
+
 def _intersection(raw: str, mw: list[str], named: list[str]):
     """"6th and lavaca", "6th & lavaca", "6th/lavaca": the corner of two streets, when the map
     lists it (as "a & b")."""
     corners = [x for x in named if " & " in x]
     if not corners:
         return None
-    bare = re.sub(r"^(?:the\s+)?(?:street\s+)?(?:corner|intersection|junction|crossing|crossroads)\s+(?:of\s+)?", "",
-                  raw.lower().strip())  # "the corner of 6th and lavaca"
-    bare = re.sub(r"\s+(?:corner|intersection|junction|crossing|crossroads)$", "", bare)  # "rauhankatu snellmaninkatu corner"
+    bare = re.sub(rf"^(?:the\s+)?(?:street\s+)?{CORNER}\s+(?:of\s+)?", "", raw.lower().strip())  # "the corner of 6th and lavaca"
+    bare = re.sub(rf"\s+{CORNER}$", "", bare)  # "rauhankatu snellmaninkatu corner"
     parts = re.split(r"\s*(?:\band\b|&|/|\+)\s*", bare)
     if len(parts) == 2 and all(parts):
         splits = [(_nicknamed(fold(parts[0])), _nicknamed(fold(parts[1])))]
-    elif len(parts) == 1 and re.search(r"\b(?:corner|intersection|junction|crossing)\b", raw.lower()):
+    elif len(parts) == 1 and re.search(rf"\b{CORNER}\b", raw.lower()):
         ws = _nicknamed(fold(bare))  # two streets side by side, said to be a corner: every way to cut them in two
         splits = [(ws[:i], ws[i:]) for i in range(1, len(ws))]
     else:
