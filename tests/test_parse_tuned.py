@@ -197,8 +197,9 @@ def test_corpus_says_outside_and_not_far_from_as_people_mean_them():
         said = [(f.relation, f.negated) for f in facts]  # "on miller st outside 28": at the street, not inside 28
         if re.search(r"\bnot (too |that |very |so )?far (away )?from\b", e.sentence.lower()):
             assert ("near", False) in said and ("far from", True) not in said, e
-        elif re.search(r"\boutside\b", e.sentence.lower()):
-            assert ("inside", True) in said and ("inside", False) not in said, e
+        elif re.search(r"\boutside\b", e.sentence.lower()):  # not inside there (another place may be inside)
+            out = {f.place for f in facts if (f.relation, f.negated) == ("inside", True)}
+            assert out and not any((f.relation, f.negated) == ("inside", False) and f.place in out for f in facts), e
 
 
 def test_the_model_reads_what_the_line_before_said():

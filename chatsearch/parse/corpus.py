@@ -190,7 +190,7 @@ REL_PHRASES: dict[str, tuple[str, ...]] = {
     "far from": ("far from", "far away from", "a long way from", "miles from", "well away from",
                  "far off from"),
     "in front of": ("in front of", "at the front of", "out front of", "by the entrance of", "by the front door of",
-                    "before", "at the main entrance of", "in frnt of", "infront of", "facing the entrance of"),
+                    "at the main entrance of", "in frnt of", "infront of", "facing the entrance of"),
     "behind": ("behind", "round the back of", "in the back of", "at the back of", "at the rear of", "in back of",
                "around the back of", "out back of", "behnd", "back of", "to the rear of"),
     "inside": ("inside", "in", "within", "inside of", "indoors at", "in the lobby of", "somewhere in", "insdie",
@@ -297,6 +297,10 @@ BARE_RELATIONS = {"north of": ("north", "north side", "nroth"), "south of": ("so
                   "inside": ("inside", "in it", "indoors", "inside it"), "next to": ("next to it", "beside it"),
                   "across from": ("opposite", "across the road", "opposite it"), "near": ("near it", "nearby", "close by"),
                   "far from": ("far from it", "far away")}
+#: words that mark a line as a correction of the one before (without them only the line before does)
+CORRECTION_CUE = re.compile(r"sorry|sry|scratch|ignore|actually|\bno\b|wait|mean|oops|whoops|my bad|correction|wrong|"
+                            r"make that|\*|instead|after all|forget|previous|typo|typing|only|just|drop|disregard|"
+                            r"never mind|cancel|delete|mistake|autocorrect|fat finger|\bis\b.*\bnot\b|\bIS\b")
 #: words a question starts with; a line starting so stays a question without its "?"
 QUESTION_STARTS = frozenset("is isn't did have could any was can shall should are do how why what where which has "
                             "anything still".split())
@@ -307,7 +311,8 @@ JOIN_CONTRAST = (" but ", ", but ", " though ", " however ", ". but ", " - ", " 
 def _neg_phrase(r: random.Random, tgt: str, rel_phrase: str, place: str, pronoun: str, named: bool = False) -> str:
     """A sentence saying ``tgt`` is not ``rel_phrase`` ``place``, in one of many ways; ``named``:
     only shapes that say the target (it is not the scenario's first one, which may go unsaid)."""
-    if r.random() < 0.35:  # the plain shapes people type most
+    measure = bool(re.search(r"\d|a few|stone's throw|within|a block|blocks|short walk|yards|met(re|er)s", rel_phrase))
+    if r.random() < 0.35 or measure:  # the plain shapes people type most ("hardly 10 yards behind" is near, not "not")
         return _named(r, tgt, pronoun, named, (f"{tgt} is not {rel_phrase} {place}", f"{tgt} isn't {rel_phrase} {place}",
                          f"{pronoun}'s not {rel_phrase} {place}", f"{pronoun} is not {rel_phrase} {place}",
                          f"{pronoun} isn't {rel_phrase} {place}", f"not {rel_phrase} {place}"))
@@ -554,7 +559,7 @@ class Gen:
             text = (_neg_phrase if neg else _pos_phrase)(r, tsay, ph, surf, pronoun, named)
             return text, [fact(tgt, rel, neg, sp) for rel in COMPASS_PAIRS[word]]
         if x < 0.16:  # a distance
-            rel = r.choice(("north of", "south of", "east of", "west of", "behind", "in front of"))
+            rel = r.choice(("north of", "south of", "east of", "west of") + (("behind", "in front of") if p.kind != "street" else ()))
             d = r.choice(("about 20 m", "20 meters", "50m", "roughly 30 metres", "a few metres", "10 yards",
                           "a block", "two blocks", "100 m", "about 15m", "5 metres"))
             text = (_neg_phrase if neg else _pos_phrase)(r, tsay, f"{d} {rel}", surf, pronoun, named)
@@ -562,11 +567,11 @@ class Gen:
         if x < 0.2 and not neg:  # "nowhere near X": not near
             text = f"{tsay} is nowhere near {surf}" if r.random() < 0.5 else f"{pronoun}'s nowhere near {surf}"
             return text, [fact(tgt, "near", True, sp)]
-        if x < 0.23 and not neg and not named:  # "building 23 is clear": not inside it
+        if x < 0.23 and not neg and not named and p.kind != "street":  # "building 23 is clear": not inside it
             text = r.choice(("{p} is clear", "{p} is empty", "negative, {p} is clear", "{p}: clear", "{p} checked, nothing",
                              "{p} is clear, nothing there", "nothing in {p}", "{p} all clear", "checked {p}, empty",
                              "{p} has been searched, no {t}")).format(p=surf, t=tsay.removeprefix("the "))
-            return text, [fact(tgt, "inside", True, sp)]
+            return text, [fact(t, "inside", True, sp) for t in self.unnamed(text, tsay, tgt, self.targets)]
         if x < 0.25 and not neg and p.kind != "street":  # "outside X": not inside X
             text = _pos_phrase(r, tsay, r.choice(OUTSIDE), surf, pronoun, named) + r.choice(DETAILS_AFTER)
             return text, [fact(tgt, "inside", True, sp)]
@@ -577,6 +582,8 @@ class Gen:
             if len(set(sps)) < len(sps) or len({p.name} | {q.name for q in qs}) < len(sps):
                 return None
             rel, ph = self.relation(p)
+            if any(q.kind == "street" for q in qs) and rel not in STREET_OK:
+                return None
             if rel == "far from":
                 rel, ph = "near", "near"
             listed = ", ".join(ss[:-1]) + r.choice((" or ", " and ", ", ", " nor " if neg else " or "))+ ss[-1]
@@ -610,19 +617,28 @@ class Gen:
             # "it" for the target the clause before spoke of, when it is a thing
             said_before = bool(facts) and tg0_prefix(facts[-1], targets) == tgt
             tsay = self.who(calls, tgt) if (k == 0 or not said_before or tgt in LIVING or r.random() < 0.3) else "it"
-            if tgt in ("person", "child"):
+            other_before = bool(facts) and tg0_prefix(facts[-1], targets) != tgt
+            if tgt in ("person", "child") and not other_before:
                 pron = r.choice(("he", "she", "they"))
+            elif other_before:  # the clause before spoke of the other target: this one is named
+                tsay = tsay if tsay not in ("it", "him", "her") else self.who(calls, tgt)
+                tsay = tsay if tsay not in ("it", "him", "her") else calls[tgt][0]
+                pron = tsay
             else:  # "it" means the first target; another one is named
                 pron = "it" if tgt == targets[0] else (tsay if tsay != "it" else self.who(calls, tgt))
             neg = r.random() < 0.35
             if k > 0 and facts and r.random() < 0.3:
                 # a second fact about the place just named: "near 6 but not inside it"
                 last_span = facts[-1].rsplit(" @ ", 1)[1]
-                rel = r.choice(list(REL_PHRASES))
+                street = any(p.kind == "street" and last_span in {span_of(w) for w in p.ways} for p in places)
+                prev_rel = facts[-1].split(" @ ")[0]
+                rel = r.choice([x for x in REL_PHRASES if (not street or x in STREET_OK) and not prev_rel.endswith(" " + x)])
                 ph = r.choice(REL_PHRASES[rel][:3])
                 ref = r.choice(("it", "it", "it", "that one", "the same building", "the same place"))
                 prev_neg = " not " in f" {facts[-1].split(' @ ')[0]} "
                 neg = (not prev_neg) if r.random() < 0.7 else prev_neg
+                if neg and rel == "far from":  # "not far from it" is near it
+                    rel, ph = "near", "near"
                 if r.random() < 0.6:  # the target unsaid: the one just spoken of
                     tgt = tg0_prefix(facts[-1], targets)
                     pr = "it" if tgt not in LIVING else r.choice(("he", "she"))
@@ -633,9 +649,10 @@ class Gen:
                 negs.append(neg)
                 facts.append(fact(tgt, rel, neg, last_span))
                 continue
-            c = self.clause(tgt, tsay, places, neg, k == 0, pron, tgt != targets[0])
+            named = tgt != targets[0] or other_before
+            c = self.clause(tgt, tsay, places, neg, k == 0, pron, named)
             if c is None:
-                c = self.clause(tgt, tsay, places, neg, k == 0, pron, tgt != targets[0])
+                c = self.clause(tgt, tsay, places, neg, k == 0, pron, named)
             if c is None:
                 return None
             parts.append(c[0])
@@ -667,7 +684,9 @@ class Gen:
     def second_target(self, targets, calls):
         """The scenario's targets with another one added, and how each may be called."""
         o = self.r.choice([t for t in TARGET_WORDS if t not in targets])
-        return targets + [o], {**calls, o: list(TARGET_WORDS[o]) + [TARGET_WORDS[o][0].removeprefix("the ")]}
+        self.targets = targets + [o]
+        words_ = [w for w in TARGET_WORDS[o] if w not in ("the target", "our guy")]
+        return targets + [o], {**calls, o: words_ + [TARGET_WORDS[o][0].removeprefix("the ")]}
 
     def framed(self, o):
         """A generated (text, facts) with an opener and a closer round the text; None stays None."""
@@ -680,6 +699,9 @@ class Gen:
         self.before, self.needs_before = [], False
         places = make_places(r)
         targets, calls = make_targets(r)
+        if "person" in targets[1:]:  # "the target", "our guy": the first target
+            calls = {**calls, "person": [w for w in calls["person"] if w not in ("the target", "our guy")]}
+        self.targets = targets
         u = r.random()
         x = (u - 0.125) / 0.875  # the share of the lines below
         if u < 0.07:  # a fact and what it is not
@@ -773,7 +795,7 @@ class Gen:
         if contradicts(facts):
             return None
         answer = " | ".join([kind] + facts)
-        before = self.line_before(kind, facts, places, targets)
+        before = self.line_before(kind, facts, places, targets, text)
         # every place must be a span of the sentence's words
         from chatsearch.parse.spans import spans as _spans
         sps = set(_spans(text))
@@ -781,16 +803,20 @@ class Gen:
             return None
         return Example(text, targets, answer, cat, before)
 
-    def line_before(self, kind, facts, places, targets) -> str:
+    def line_before(self, kind, facts, places, targets, text: str = "") -> str:
         """What the chat shows the model of the line before: most corrections the fact they
-        correct; other lines now and then some fact about anything that shares no target and
-        relation with theirs (so a line before never makes a report a correction)."""
+        correct (every correction no word marks as one); other lines now and then some fact that
+        shares neither target and relation nor place with theirs (so a line before never makes a
+        report a correction)."""
         r = self.r
         if kind == "correction":
-            if not self.before or (r.random() < 0.2 and not self.needs_before):  # the chat's first line
+            marked = bool(CORRECTION_CUE.search(text.lower()))
+            if not self.before or (r.random() < 0.2 and marked and not self.needs_before):  # the chat's first line
                 return ""
             before = list(self.before)
-            if r.random() < 0.2:  # another fact of the line before, not the one corrected
+            whole = re.search(r"ignore|scratch|only|just|wrong|forget|disregard|never mind|cancel|delete|someone else|"
+                              r"false alarm|not them", text.lower())
+            if r.random() < 0.2 and not whole and not self.swap:  # another fact of the line before, not the one corrected
                 p = r.choice(places)
                 rel = r.choice([x for x in REL_PHRASES if p.kind != "street" or x in STREET_OK])
                 if all(p.name != b[2] for b in before):
@@ -803,10 +829,11 @@ class Gen:
             t = target_of(f, targets)
             if t:
                 said.add((t, f.split(" @ ")[0][len(t) + 1:].removeprefix("not ")))
+        spans_said = {f.rsplit(" @ ", 1)[1] for f in facts}
         out = []
         for _ in range(r.choice((1, 1, 2))):
             p = r.choice(places)
-            if p.kind == "unknown":
+            if p.kind == "unknown" or {span_of(w) for w in p.ways} & spans_said:  # the same place: a correction?
                 continue
             rel = r.choice([x for x in REL_PHRASES if p.kind != "street" or x in STREET_OK])
             t = r.choice(targets)
@@ -914,7 +941,7 @@ class Gen:
             parts.append(f"{ph} {sp}")
             facts.append(fact(tgt, rel, False, span_of(sp)))
         lead = r.choice(("{t} is parked", "{t} is", "{t} is located", "{t} is sitting", "{t} can be found",
-                         "i think {t} is", "{t} is parked right", "{t} was left", "it's"))
+                         "i think {t} is", "{t} is parked right", "{t} was left") + (("it's",) if tgt == targets[0] else ()))
         text = lead.format(t=tsay) + " " + parts[0]
         for p_ in parts[1:]:
             text += r.choice((", ", " ", " and ", ", just ", " right "))
@@ -964,52 +991,66 @@ class Gen:
                          "correction correction, ", "previous msg wrong, ", "i mean ", "sorry i meant ", "no sorry ",
                          "wait no ", "make that "))
         who = "" if tgt == targets[0] or len(targets) == 1 else self.who(calls, tgt) + " "
+        if who.strip() in ("it", "him", "her"):
+            who = calls[tgt][0] + " "
+        self.swap = False
         k = r.random()
         # what the line before said: the fact this line corrects (last), now and then another first
         self.before = [(tgt, relw, w.name, False)]
+        if q.kind == "street" and relw not in STREET_OK:  # the corrected relation must fit the new place
+            return None
         if k < 0.25:  # only the place
-            text = lead + r.choice(("{q}", "{q}, sorry", "{q} not the other one", "it's {q}", "{q}*", "*{q}",
-                                    "wrong building, it's {q}", "that should be {q}", "{w}? no, {q}", "just {q} actually",
-                                    "{q} only", "only {q}", "{q} actually")).format(q=sq, w=sw)
+            forms = ["{q}", "{q}, sorry", "{q} not the other one", "it's {q}", "{q}*", "*{q}", "that should be {q}",
+                     "{w}? no, {q}", "just {q} actually", "{q} only", "only {q}", "{q} actually"]
+            if q.kind == w.kind == "building" or (q.name.startswith("building ") and w.name.startswith("building ")):
+                forms.append("wrong building, it's {q}")
+            body = r.choice(forms).format(q=sq, w=sw)
             facts = [fact(tgt, "same", False, span_of(sq))]
-            if "{w}" in text or sw in text:
+            if sw in body:
                 facts.append(fact(tgt, "same", True, span_of(sw)))
-            return (who + text).strip(), facts
+            return self._said(lead, who, body), facts
         if k < 0.42:  # the place, naming the wrong one
-            text = lead + r.choice(("{q}, not {w}", "not {w}, {q}", "{q} not {w}", "not {w}, i meant {q}",
-                                    "that's {q} not {w}", "{w} was wrong, it's {q}")).format(q=sq, w=sw)
-            return (who + text).strip(), [fact(tgt, "same", False, span_of(sq)), fact(tgt, "same", True, span_of(sw))]
+            body = r.choice(("{q}, not {w}", "not {w}, {q}", "{q} not {w}", "not {w}, i meant {q}",
+                             "that's {q} not {w}", "{w} was wrong, it's {q}")).format(q=sq, w=sw)
+            return self._said(lead, who, body), [fact(tgt, "same", False, span_of(sq)), fact(tgt, "same", True, span_of(sw))]
         if k < 0.62:  # only the relation, in a phrase or a bare word ("west*", "west, sorry, not east")
             if r.random() < 0.5:
-                rel2, relw = r.sample(list(BARE_RELATIONS), 2)
+                rel2, relw = r.sample([x for x in BARE_RELATIONS if x != "far from"], 2)
                 ph2, phw = r.choice(BARE_RELATIONS[rel2]), r.choice(BARE_RELATIONS[relw])
-            elif relw == rel2:
+            elif relw == rel2 or relw == "far from":  # "not far from" would say near
                 return None
+            else:  # "meant over by" -> "meant over by it"
+                dangling = ("of", "from", "to", "by", "on", "at", "with", "against")
+                ph2 += " it" if ph2.split()[-1] in dangling else ""
+                phw += " it" if phw.split()[-1] in dangling else ""
             form = r.choice(("{ph}", "i meant {ph}", "{ph}, not {phw}", "{ph} not {phw}", "meant {ph}", "not {phw}, {ph}",
                              "{ph}*", "*{ph}", "{ph}, sorry", "{ph}, sorry, not {phw}", "sorry {ph} not {phw}",
                              "{ph}!! not {phw}", "oops {ph}", "{ph} i mean", "not {phw} - {ph}", "{ph} of it, sorry"))
-            text = lead + form.format(ph=ph2, phw=phw)
-            if text.endswith(" of it, sorry"):
-                text = text.replace(" of of", " of").replace(" of it", " it")
+            if form == "{ph} of it, sorry" and ph2 not in ("north", "south", "east", "west"):
+                form = "{ph}, sorry"
+            body = form.format(ph=ph2, phw=phw)
             facts = [fact(tgt, rel2, False, "same")]
             if "{phw}" in form:
                 facts.append(fact(tgt, relw, True, "same"))
-            self.before = [(tgt, relw, self.place_for(places, relw).name, False)]
-            return (who + text).strip(), facts
+            self.before = [(tgt, relw, self.place_for(places, relw, rel2).name, False)]
+            return self._said(lead, who, body), facts
         if k < 0.7:  # the polarity: "sorry, outside" (not inside), "it IS in 5", "not behind it after all"
-            return self.polarity_correction(places, lead, who, tgt, q, sq, rel2, ph2)
+            o = self.polarity_correction(places, lead, who, tgt, q, sq, rel2, ph2)
+            return o
         if k < 0.78 and len(targets) > 1:  # the target: "sorry, meant the blue car"
             o = next(t for t in targets if t != tgt)
             form = r.choice(("i meant {b}", "sorry, meant {b}", "{b}, not {a}", "not {a}, {b}", "{b} i mean", "{b}*",
                              "sorry {b} not {a}", "wrong one, it's {b}", "that was {b}, not {a}", "i mean {b}"))
             text = (lead if not form.startswith(("i mean", "sorry")) else "") + form.format(
                 a=self.who(calls, o), b=self.who(calls, tgt))
-            self.before = [(o, relw, w.name, False)]
+            self.before, self.swap = [(o, relw, w.name, False)], True
             return text.strip(), [fact(tgt, "same", False, "same")]
         if k < 0.94:  # a whole new fact
             form = r.choice(("it's {ph} {q}", "{ph} {q}", "it is {ph} {q} actually", "{t} is {ph} {q}",
                              "scratch that, {ph} {q}", "ignore that, it's {ph} {q}"))
-            text = lead + form.format(ph=ph2, q=sq, t=self.who(calls, tgt))
+            if who:  # not the first target: say which
+                form = r.choice(("{t} is {ph} {q}", "{t} is {ph} {q} actually", "scratch that, {t} is {ph} {q}"))
+            text = self._said(lead, "", form.format(ph=ph2, q=sq, t=self.who(calls, tgt) if not who else who.strip()))
             if not lead.strip() and form in ("it's {ph} {q}", "{ph} {q}", "{t} is {ph} {q}"):
                 # no word says it corrects: only the line before does ("south of 22" after "south of 21")
                 self.before, self.needs_before = [(tgt, rel2, w.name, False)], True
@@ -1025,10 +1066,19 @@ class Gen:
                          "wrong target, ignore that", "ignore that, false alarm", "never mind, not them"))
         return text, []
 
-    def place_for(self, places, rel):
-        """A place of the map that ``rel`` may be said of (a street has no inside)."""
-        ok = [p for p in places if p.kind != "street" or rel in STREET_OK]
+    def place_for(self, places, *rels):
+        """A place of the map that every one of ``rels`` may be said of (a street has no inside)."""
+        ok = [p for p in places if p.kind != "street" or all(x in STREET_OK for x in rels)]
         return self.r.choice(ok or places)
+
+    def _said(self, lead: str, who: str, body: str) -> str:
+        """A correction line: its lead ("sorry, "), which target ("the red car "), what it says; no
+        lead where the words already start with one ("scratch that, ...", "i meant ...")."""
+        if re.match(r"(sorry|scratch|ignore|i mean|i meant|meant|oops|make that|my bad|wait|no\b|not\b|actually)", body):
+            lead = "" if not who else lead
+        if who:  # "sorry, the red car: house 4 only"
+            who = who.strip() + ": "
+        return (lead + who + body).strip()
 
     def polarity_correction(self, places, lead, who, tgt, q, sq, rel, ph):
         """A correction of whether the target is there: the relation may be said or not, the
@@ -1042,30 +1092,30 @@ class Gen:
                 text = r.choice(("outside", "outside, not inside", "it's outside", "outside actually", "no, outside it",
                                  "not inside, outside", "it's outside, not in it", "outside*", "its outside not inside",
                                  "not in it after all", "out of it, not inside", "outside of it"))
-                return (who + lead + text).strip(), [fact(tgt, "inside", True, "same")]
+                return (lead + (who.strip() + ': ' if who else '') + text).strip(), [fact(tgt, "inside", True, "same")]
             text = r.choice(("it's outside {q}", "outside {q}, not inside", "outside {q}", "it's outside {q} not in it",
                              "outside of {q} actually")).format(q=sq)
             self.before = [(tgt, "inside", q.name, False)]
-            return (who + lead + text).strip(), [fact(tgt, "inside", True, span_of(sq))]
+            return (lead + (who.strip() + ': ' if who else '') + text).strip(), [fact(tgt, "inside", True, span_of(sq))]
         bare = next((b for b, v in BARE_RELATIONS.items() if b == rel), None)
         neg_before = k < 0.75
         self.before = [(tgt, rel, before_at.name, neg_before)]
         if k < 0.75:  # it is there after all
             if bare and r.random() < 0.5:
                 text = r.choice(("it IS {b}", "it is {b} after all", "no, it's {b}", "{b} after all", "it is {b}, sorry"))
-                return (who + lead + text.format(b=r.choice(BARE_RELATIONS[bare]))).strip(), [fact(tgt, rel, False, "same")]
+                return (lead + (who.strip() + ': ' if who else '') + text.format(b=r.choice(BARE_RELATIONS[bare]))).strip(), [fact(tgt, rel, False, "same")]
             text = r.choice(("it IS {ph} {q}", "it is {ph} {q} after all", "it's {ph} {q} after all", "it is {ph} {q}, not not",
                              "no, it IS {ph} {q}")).format(ph=ph, q=sq)
             text = text.replace(", not not", "")
             self.before = [(tgt, rel, q.name, True)]
-            return (who + lead + text).strip(), [fact(tgt, rel, False, span_of(sq))]
+            return (lead + (who.strip() + ': ' if who else '') + text).strip(), [fact(tgt, rel, False, span_of(sq))]
         if bare and r.random() < 0.5:  # it is not there after all
             text = r.choice(("not {b} after all", "it's not {b}", "isn't {b} after all", "not {b}, sorry", "not {b}"))
-            return (who + lead + text.format(b=r.choice(BARE_RELATIONS[bare]))).strip(), [fact(tgt, rel, True, "same")]
+            return (lead + (who.strip() + ': ' if who else '') + text.format(b=r.choice(BARE_RELATIONS[bare]))).strip(), [fact(tgt, rel, True, "same")]
         text = r.choice(("it's not {ph} {q} after all", "it isn't {ph} {q}", "not {ph} {q} after all", "it's NOT {ph} {q}")).format(
             ph=ph, q=sq)
         self.before = [(tgt, rel, q.name, False)]
-        return (who + lead + text).strip(), [fact(tgt, rel, True, span_of(sq))]
+        return (lead + (who.strip() + ': ' if who else '') + text).strip(), [fact(tgt, rel, True, span_of(sq))]
 
     def question(self, places, targets, calls):
         """A question about a place (its fact is what it asks about, never fused) or about the
@@ -1105,7 +1155,8 @@ class Gen:
                 text = r.choice(("u checked {ph} {p}?", "did u check {ph} {p}", "u look {ph} {p} yet?", "u searched {ph} {p}",
                                  "did u look {ph} {p}?")).format(ph=ph, p=sp)
                 return text, [fact(tgt, rel, False, span_of(sp))]
-            if text.rstrip("?") == sp:  # "koiton talo??": about the place, no relation
+            if text.rstrip("?") == sp or text.startswith("did anyone check " + sp):
+                # "koiton talo??", "did anyone check kiasma": about the place, no relation
                 return text, [fact(tgt, "at", False, span_of(sp))]
             if text.endswith("?") and text.split()[0] in QUESTION_STARTS and r.random() < 0.35:
                 text = text.rstrip("?")  # typed without its question mark: still a question
@@ -1343,7 +1394,7 @@ class Gen:
                          "{t} is {d1} of {p}, {f}, {d2}", "{d1} of {p} - {f} - {d2} of {p}",
                          "{t}'s {d1} of {p}, {f} {d2} of it", "{t} is {d1} of {p} {f} i meant {d2}"))
         text = form.format(t=tsay, d1=d1, d2=d2, p=sp, f=fix)
-        if r.random() < 0.35:  # two relations that are not compass words
+        if r.random() < 0.35 and p.kind != "street":  # two relations that are not compass words
             rels = r.sample(("behind", "in front of", "inside", "next to", "across from"), 2)
             form = r.choice(("{t} is {r1} {p}, {f}, {r2} it", "{t} {r1} {p} {f} {r2}", "{r1} {p}.. {f} {r2} {p}"))
             text = form.format(t=tsay, r1=rels[0], r2=rels[1], p=sp, f=fix)
