@@ -227,16 +227,19 @@ def test_only_an_adapter_trained_so_is_shown_the_line_before(tmp_path):
 
 def test_corpus_lines_before_make_no_report_a_correction():
     """A correction that no word marks as one ("south of 22" after "south of 21") always has its
-    line before; a report's line before never says its target with its relation."""
+    line before; a report's line before never says its target with its relation, unless it
+    denied what the report now says ("behind 8" after "not behind 7")."""
     ex = generate(3000, seed=7)
     assert sum(1 for e in ex if e.category == "correction" and e.before) > 60
     assert sum(1 for e in ex if e.category != "correction" and e.before) > 300
     for e in ex:
         kind, facts = read_answer(" " + e.answer, e.targets)
-        before = {(f.target, f.relation) for f in read_answer(" observation | " + " | ".join(
+        before = {(f.target, f.relation, f.negated) for f in read_answer(" observation | " + " | ".join(
             _as_fact(x, e.targets) for x in e.before.split("; ")), e.targets)[1]} if e.before else set()
         if kind == "observation":
-            assert not before & {(f.target, f.relation) for f in facts}, e
+            for f in facts:
+                assert (f.target, f.relation, False) not in before, e
+                assert f.negated is False or (f.target, f.relation, True) not in before, e
         cues = ("sorry", "scratch", "ignore", "actually", "no", "not", "wait", "mean", "oops", "bad", "correction",
                 "wrong", "make", "only", "after", "outside", "should", "forget", "drop", "previous", "i", "um", "*", "!!")
         if kind == "correction" and facts and all(f.relation != "same" and f.place != "same" for f in facts) \

@@ -824,11 +824,14 @@ class Gen:
             return said_before(before)
         if r.random() > 0.2:
             return ""
-        said = set()
+        said, said_pos = set(), set()
         for f in facts:
             t = target_of(f, targets)
             if t:
-                said.add((t, f.split(" @ ")[0][len(t) + 1:].removeprefix("not ")))
+                head = f.split(" @ ")[0][len(t) + 1:]
+                said.add((t, head.removeprefix("not ")))
+                if not head.startswith("not "):
+                    said_pos.add((t, head))
         spans_said = {f.rsplit(" @ ", 1)[1] for f in facts}
         out = []
         for _ in range(r.choice((1, 1, 2))):
@@ -837,6 +840,10 @@ class Gen:
                 continue
             rel = r.choice([x for x in REL_PHRASES if p.kind != "street" or x in STREET_OK])
             t = r.choice(targets)
+            if (t, rel) in said_pos and rel != "far from" and r.random() < 0.5:
+                # "behind 8" after "not behind 7": a new fact, not a correction of the old one
+                out.append((t, rel, p.name, True))
+                continue
             if (t, rel) in said:  # "south of 22" after "south of 21" would read as its correction
                 continue
             out.append((t, rel, p.name, rel != "far from" and r.random() < 0.25))
