@@ -227,7 +227,9 @@ FILLER_PLACES = {"in the lot ": ("inside", "the lot"), "on a bench ": ("at", "a 
 #: details after a place that are not places ("3rd floor", "room 12")
 DETAILS_AFTER = ("",) * 40 + (", 2nd floor", ", 3rd floor", ", ground floor", ", room 12",
                  " by the door", ", main entrance", ", near the top", ", left side", ", gate 4", " (the big one)",
-                 ", i think", ", not sure", ", last i saw")
+                 ", i think", ", not sure", ", last i saw", ", 3rd floor stairwell", ", on the counter", ", in the lobby",
+                 ", upstairs", ", top floor, east wing", ", by the till", " on the top shelf", ", reception desk",
+                 ", within 20 m", ", give or take 10 m", ", +/- 15m", " (gps, 20m)", ", within 50 metres")
 STREET_OK = ("near", "far from", "by", "next to", "across from", "north of", "south of", "east of", "west of", "at")
 STREET_RELS = {"at": ("on", "at", "somewhere on", "parked on", "down on", "out on"),
                "next to": ("along", "alongside", "beside", "next to"),
@@ -898,7 +900,9 @@ class Gen:
             text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, p=sp)
             return text, [fact(tgt, c, neg, span_of(sp)) for c in COMPASS_PAIRS[word]]
         text = form.format(t=tsay, tb=tsay.removeprefix("the "), pr=pron, ph=ph, p=sp)
-        if r.random() < 0.12:
+        if r.random() < 0.1:  # "inside 4, 3rd floor": a part of the place is the place; "within 20 m"
+            text += r.choice([d for d in DETAILS_AFTER if d])
+        elif r.random() < 0.12:
             text += r.choice(AFTER_PLACE)
         elif not neg and r.random() < 0.06:  # where it is heading is no fact about where it is
             q = self.place(places, 0.0)
@@ -1018,7 +1022,8 @@ class Gen:
             return self._said(lead, who, body), facts
         if k < 0.42:  # the place, naming the wrong one
             body = r.choice(("{q}, not {w}", "not {w}, {q}", "{q} not {w}", "not {w}, i meant {q}",
-                             "that's {q} not {w}", "{w} was wrong, it's {q}")).format(q=sq, w=sw)
+                             "that's {q} not {w}", "{w} was wrong, it's {q}", "no not {w}, {q}", "no, not {w} - {q}",
+                             "nope, not {w}, {q}")).format(q=sq, w=sw)
             return self._said(lead, who, body), [fact(tgt, "same", False, span_of(sq)), fact(tgt, "same", True, span_of(sw))]
         if k < 0.62:  # only the relation, in a phrase or a bare word ("west*", "west, sorry, not east")
             if r.random() < 0.5:
@@ -1364,6 +1369,12 @@ class Gen:
                 pr=apron)
             return text, [fact(b, rel, False, P), fact(a, rel2, False, Q)]
         text = f"{asay} is {ph} {sp}, {r.choice(('and', 'but', 'while'))} {bsay} is {ph2} {sq}"
+        if r.random() < 0.35 and (q.kind != "street" or rel in STREET_OK):  # "A behind 8, B behind 9 - wait, other way round"
+            text = r.choice(("{a} {ph} {p}, {b} {ph} {q}", "{a} is {ph} {p}, {b} is {ph} {q}")).format(
+                a=asay, b=bsay, ph=ph, p=sp, q=sq) + r.choice((
+                " - wait, other way round", ", no wait, other way around", ". sorry, the other way round",
+                " - no, vice versa", ", or the other way around actually", ". wait, reverse that"))
+            return text, [fact(a, rel, False, Q), fact(b, rel, False, P)]
         return text, [fact(a, rel, False, P), fact(b, rel2, False, Q)]
 
     def nested_unknown(self, places, targets, calls):
@@ -1618,6 +1629,15 @@ class Gen:
             text = r.choice(("nothing in {p}", "nothing inside {p}", "{p}: nothing", "{p} - nothing", "checked {p}: empty",
                              "{p} is clear", "{p} clear", "no {tb} in {p}", "{t} not in {p}", "{p}'s clear",
                              "{p} empty", "nothing at all in {p}")).format(p=sp, t=tsay, tb=tsay.removeprefix("the "))
+            if r.random() < 0.2:  # "3 and 6 clear": two places
+                q = self.place([x for x in places if x.kind != "street" and x is not p] or places, 0.0)
+                sq = q.say(r)
+                if q.name != p.name and span_of(sq) != span_of(sp):
+                    text = r.choice(("{p} and {q} clear", "{p} & {q} are clear", "checked {p} and {q}, nothing",
+                                     "nothing in {p} or {q}", "{p}, {q} clear", "cleared {p} and {q}",
+                                     "{p} and {q} empty")).format(p=sp, q=sq)
+                    return text, [fact(t, "inside", True, span_of(x)) for x in (sp, sq)
+                                  for t in self.unnamed(text, tsay, tgt, targets)]
             return text, [fact(t, "inside", True, span_of(sp)) for t in self.unnamed(text, tsay, tgt, targets)]
         rel, ph = self.relation(p)
         if rel == "far from":
