@@ -70,6 +70,17 @@ def test_resolve_takes_names_run_together_and_short_for_station():
     assert isinstance(resolve("corner simonkatu", hki), NotOnMap)  # a street the map does not have
 
 
+def test_resolve_takes_a_part_of_a_place_for_the_place():
+    lms = ("building 1", "vanha kirkko", "west mall", "east mall", "ms maria", "koitto")
+    assert resolve("vanha kirkko churchyard", lms) == Resolved("vanha kirkko")
+    assert resolve("the west mall area", lms) == Resolved("west mall")
+    assert resolve("building 1 area", lms) == Resolved("building 1")
+    assert resolve("the ms maria boat", lms) == Resolved("ms maria")
+    assert isinstance(resolve("the mall area", lms), Ambiguous)  # west or east: ask
+    assert isinstance(resolve("that area", lms), Reference)
+    assert isinstance(resolve("the car park area", lms), NotOnMap)
+
+
 def test_resolve_asks_rather_than_guess_and_says_what_is_not_there():
     amb = resolve("mannerheim", LMS)
     assert isinstance(amb, Ambiguous) and set(amb.candidates) == {"mannerheimintie", "mannerheiminaukio"}

@@ -65,7 +65,11 @@ GENERIC = {"street", "avenue", "road", "lane", "boulevard", "drive", "way", "pla
            "bank", "park", "plaza", "market", "office", "garage", "mall", "theater", "academy", "college", "institute",
            "clinic", "complex", "lodge", "pavilion", "annex", "terminal", "warehouse", "depot", "gym", "arena",
            "apartments", "university", "palace", "bridge", "yard", "passage", "tunnel", "shore", "lab", "and", "of",
-           "courtyard", "lot", "parking", "lobby", "entrance", "steps", "grounds", "campus", "stadium", "field"}
+           "courtyard", "lot", "parking", "lobby", "entrance", "steps", "grounds", "campus", "stadium", "field",
+           "churchyard", "boat", "ship", "compound"}
+#: words after a name that say a part of the place or the ground round it: the place itself
+#: ("the west mall area", "the shop bit")
+PART_WORDS = {"area", "bit", "part", "premises", "site", "surroundings"}
 #: a phrase made only of these points back at a place already named
 REFERENCE = {"it", "there", "that", "this", "same", "one", "building", "place", "spot", "here", "them", "its",
              "itself", "area", "that one", "bldg", "those", "these", "they", "where"}
@@ -253,6 +257,9 @@ def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
         raw = raw.split(None, 1)[1] if " " in raw else raw
     if not mw:
         return NotOnMap(raw)
+    while len(mw) > 1 and mw[-1] in PART_WORDS and not all(w in REFERENCE for w in mw):  # "the west mall area"
+        mw = mw[:-1]
+        raw = raw.rsplit(None, 1)[0] if len(raw.split()) > 1 else raw
     lms = list(landmarks)
     n = building_number(mw, raw)
     if n is not None:
