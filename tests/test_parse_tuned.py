@@ -136,6 +136,20 @@ def test_utterances_fuse_only_observations_and_report_the_rest():
     assert ref.fusable() == [Observation("bag", "near", "building 6"), Observation("bag", "inside", "building 6", True)]
 
 
+def test_a_direction_between_two_gives_both_facts_whatever_the_model_wrote():
+    ctx = ParseContext(LMS, ("dog",))
+    u = build_utterance("dog se of 8", "observation", [Fact("dog", "south of", "8", False)], ctx, doubt=[0.3])
+    assert u.held == [Observation("dog", "south of", "building 8"), Observation("dog", "east of", "building 8")]
+    u = build_utterance("not NW of the 6, near 3", "observation",
+                        [Fact("dog", "north of", "6", True), Fact("dog", "west of", "6", True), Fact("dog", "near", "3", False)], ctx)
+    assert u.fusable() == [Observation("dog", "north of", "building 6", True), Observation("dog", "west of", "building 6", True),
+                           Observation("dog", "near", "building 3")]  # nothing doubled
+    u = build_utterance("north of 10 and east of 12", "observation",
+                        [Fact("dog", "north of", "10", False), Fact("dog", "east of", "12", False)], ctx)
+    assert len(u.fusable()) == 2  # two directions said apart are no pair
+    assert len(build_utterance("swings near 4", "observation", [Fact("dog", "near", "4", False)], ctx).fusable()) == 1
+
+
 def test_what_the_model_is_unsure_of_is_held_back_and_said():
     ctx = ParseContext(LMS, ("bag",))
     facts = [Fact("bag", "near", "4", True), Fact("bag", "behind", "5", False)]

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from chatsearch.parse.spans import strip_article, words
-from chatsearch.parse.utterance import said_before, target_of
+from chatsearch.parse.utterance import COMPASS_PAIRS, said_before, target_of
 
 # --- what a place is called ---------------------------------------------------------------------
 
@@ -209,12 +209,6 @@ REL_PHRASES: dict[str, tuple[str, ...]] = {
                 "left of", "wset of", "wst of"),
 }
 NEG_ONLY = {"far from": ("nowhere near",)}  # "nowhere near X" is "not near X", handled in the negation forms
-COMPASS_PAIRS = {"north-east": ("north of", "east of"), "northeast": ("north of", "east of"),
-                 "north-west": ("north of", "west of"), "northwest": ("north of", "west of"),
-                 "south-east": ("south of", "east of"), "southeast": ("south of", "east of"),
-                 "south-west": ("south of", "west of"), "southwest": ("south of", "west of"),
-                 "ne": ("north of", "east of"), "nw": ("north of", "west of"), "se": ("south of", "east of"),
-                 "sw": ("south of", "west of"), "n.e.": ("north of", "east of")}
 #: "outside X" is "inside X" negated: the fact is negated while the sentence is not
 OUTSIDE = ("outside", "outside of", "right outside", "just outside", "out of", "tied up outside", "waiting outside",
            "standing outside", "parked outside")

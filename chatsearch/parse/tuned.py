@@ -31,7 +31,7 @@ from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
 from chatsearch.parse.spans import spans
-from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance, target_of
+from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance, target_of, with_compass_pairs
 from chatsearch.vocab import RELATIONS, Observation
 
 SAME = "same"
@@ -221,6 +221,16 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
     u = Utterance(text=text, kind=kind, raw=raw, retract=kind == "correction" and not facts)
     if kind_share:
         u.kind_share = {k: round(v, 4) for k, v in kind_share.items()}
+    expanded, doubts = [], []  # "se of 8" read as south of 8 alone: east of 8 too, with the same doubt
+    for j, f in enumerate(facts):
+        d = doubt[j] if doubt is not None and j < len(doubt) else None
+        expanded.append(f)
+        doubts.append(d)
+        for g in with_compass_pairs(text, [f])[1:]:
+            if g not in facts and g not in expanded:
+                expanded.append(g)
+                doubts.append(d)
+    facts, doubt = expanded, (doubts if doubt is not None else None)
     last: str | None = None
     for j, f in enumerate(facts):
         if f.place == SAME:

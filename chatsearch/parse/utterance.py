@@ -15,6 +15,7 @@ polarity, "actually it's behind 11" the whole fact, "taylor hall, not johnson" t
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 from chatsearch.vocab import Observation
@@ -102,6 +103,32 @@ class Utterance:
                                  "negated": f.negated} for f in self.corrections],
                 "held": [o.to_dict() for o in self.held], "doubt": dict(self.doubt),
                 "kind_share": dict(self.kind_share)}
+
+
+#: a direction between two of the four: both facts ("sw of building 4": south of it and west of it)
+COMPASS_PAIRS = {"north-east": ("north of", "east of"), "northeast": ("north of", "east of"),
+                 "north-west": ("north of", "west of"), "northwest": ("north of", "west of"),
+                 "south-east": ("south of", "east of"), "southeast": ("south of", "east of"),
+                 "south-west": ("south of", "west of"), "southwest": ("south of", "west of"),
+                 "ne": ("north of", "east of"), "nw": ("north of", "west of"), "se": ("south of", "east of"),
+                 "sw": ("south of", "west of"), "n.e.": ("north of", "east of")}
+_PAIR = re.compile(r"(?<![\w.])(" + "|".join(sorted(map(re.escape, COMPASS_PAIRS), key=len, reverse=True)) +
+                   r")(?![\w-])\W*(?:(?:of|from|side of)\b\W*)?(?:the\s+)?(.*)", re.I)
+
+
+def with_compass_pairs(text: str, facts: list[Fact]) -> list[Fact]:
+    """``facts`` with the other half of each direction between two that the sentence says of a
+    place ("dog se of 8" read as *south of 8* alone gains *east of 8*)."""
+    out = list(facts)
+    for m in _PAIR.finditer(text.lower()):
+        pair, after = COMPASS_PAIRS[m.group(1).lower()], m.group(2)
+        for f in list(out):
+            if f.relation in pair and f.place != SAME and after.startswith(f.place.lower()):
+                other = pair[1] if f.relation == pair[0] else pair[0]
+                g = Fact(f.target, other, f.place, f.negated)
+                if g not in out:
+                    out.insert(out.index(f) + 1, g)
+    return out
 
 
 def said_before(facts) -> str:
