@@ -14,7 +14,7 @@ from chatsearch.parse.corpus import generate
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
 from chatsearch.parse.spans import spans, words
 from chatsearch.parse.tuned import answer_fits, build_utterance, grammar_for, read_answer
-from chatsearch.parse.utterance import Fact, apply_correction, said_before
+from chatsearch.parse.utterance import SAME, Fact, apply_correction, said_before
 from chatsearch.vocab import Observation
 
 NAMES = ["city library", "claudia taylor johnson hall", "taylor hall", "mannerheimintie", "mannerheiminaukio",
@@ -148,6 +148,24 @@ def test_a_direction_between_two_gives_both_facts_whatever_the_model_wrote():
                         [Fact("dog", "north of", "10", False), Fact("dog", "east of", "12", False)], ctx)
     assert len(u.fusable()) == 2  # two directions said apart are no pair
     assert len(build_utterance("swings near 4", "observation", [Fact("dog", "near", "4", False)], ctx).fusable()) == 1
+
+
+def test_facts_the_model_both_asserts_and_denies_are_held_back():
+    ctx = ParseContext(LMS, ("dog",))
+    u = build_utterance("x", "observation", [Fact("dog", "near", "7", False), Fact("dog", "near", "7", True),
+                                             Fact("dog", "behind", "2", False)], ctx)
+    assert u.fusable() == [Observation("dog", "behind", "building 2")]
+    assert set(u.held) == {Observation("dog", "near", "building 7"), Observation("dog", "near", "building 7", True)}
+    assert sum("near building 7" in n for n in u.notes()) == 1  # said once
+    # "there's a dog near 4 but it's not ours": the model's "not same @ 4" denies its own "near 4"
+    u = build_utterance("x", "observation", [Fact("dog", "near", "4", False), Fact("dog", SAME, "4", True)], ctx)
+    assert u.fusable() == [] and u.held == [Observation("dog", "near", "building 4")]
+    # one of them held for doubt: the other is not fused alone
+    u = build_utterance("x", "observation", [Fact("dog", "at", "3", True), Fact("dog", "at", "3", False)], ctx,
+                        doubt=[0.01, 0.5])
+    assert u.fusable() == []
+    u = build_utterance("x", "observation", [Fact("dog", "near", "4", False), Fact("dog", SAME, "5", True)], ctx)
+    assert u.fusable() == [Observation("dog", "near", "building 4")]  # "near 4, not 5"
 
 
 def test_what_the_model_is_unsure_of_is_held_back_and_said():

@@ -231,6 +231,7 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
                 expanded.append(g)
                 doubts.append(d)
     facts, doubt = expanded, (doubts if doubt is not None else None)
+    denied: set[tuple[str, str]] = set()  # (target, landmark) of "not same @ X" in an observation
     last: str | None = None
     for j, f in enumerate(facts):
         if f.place == SAME:
@@ -264,6 +265,8 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
         if kind == "correction":
             u.corrections.append(g)
         elif lm == SAME or f.relation == SAME:
+            if kind == "observation" and f.relation == SAME and f.negated and lm != SAME:
+                denied.add((f.target, lm))
             continue
         elif kind == "observation":
             o = Observation(g.target, g.relation, lm, g.negated)
@@ -277,6 +280,15 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
                 u.observations.append(o)
         else:
             u.about.append(Observation(g.target, g.relation, lm, g.negated))
+    # the model wrote that the target both is and is not there ("near the tower | not near the
+    # tower"; "dog near @ 4 | dog not same @ 4" for "a dog near 4, not ours"): neither is fused
+    def flipped(o):
+        return Observation(o.target, o.relation, o.landmark, not o.negated)
+
+    for o in [o for o in u.observations if flipped(o) in u.observations or flipped(o) in u.held
+              or (not o.negated and (o.target, o.landmark) in denied)]:
+        u.observations.remove(o)
+        u.held.append(o)
     return u
 
 

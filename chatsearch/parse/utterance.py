@@ -89,8 +89,8 @@ class Utterance:
                 out.append(f"{u!r} is not on the map: ignored")
         for a in self.ambiguous:
             out.append(a.question())
-        for o in self.held:
-            out.append(f"not sure whether you said the {o.target} is or is not {o.relation} {o.landmark}: "
+        for o in dict.fromkeys((o.target, o.relation, o.landmark) for o in self.held):
+            out.append(f"not sure whether you said the {o[0]} is or is not {o[1]} {o[2]}: "
                        "not fused; say it again in other words")
         return out
 
