@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import re
+from dataclasses import replace
 
 import pytest
 
@@ -166,6 +167,17 @@ def test_facts_the_model_both_asserts_and_denies_are_held_back():
     assert u.fusable() == []
     u = build_utterance("x", "observation", [Fact("dog", "near", "4", False), Fact("dog", SAME, "5", True)], ctx)
     assert u.fusable() == [Observation("dog", "near", "building 4")]  # "near 4, not 5"
+
+
+def test_the_other_way_round_swaps_the_two_targets_of_the_line_before():
+    before = (Observation("red car", "at", "lavaca street"), Observation("blue car", "behind", "building 4"))
+    ctx = replace(ParseContext(LMS, ("red car", "blue car")), before=before)
+    u = build_utterance("wait other way round", "other", [], ctx)
+    assert u.kind == "correction" and u.fusable(list(before)) == [Observation("blue car", "at", "lavaca street"),
+                                                                  Observation("red car", "behind", "building 4")]
+    one = replace(ctx, before=before[:1])  # one target before: nothing to swap, a remark stays a remark
+    assert build_utterance("other way round", "other", [], one).kind == "other"
+    assert build_utterance("ok", "other", [], ctx).kind == "other"
 
 
 def test_what_the_model_is_unsure_of_is_held_back_and_said():

@@ -396,7 +396,7 @@ class SearchSession:
                 res.about = self.ctx.canonical_observations(u.about)
                 obs = u.fusable(prev)
                 res.replaces_last = u.kind == "correction" and bool(self.sentences) and (u.retract or (
-                    bool(u.corrections) and obs != prev))
+                    (bool(u.corrections) or u.swap) and obs != prev))
                 if u.kind == "correction" and not res.replaces_last:
                     obs = []  # nothing it said could be used: the line before stands
             else:

@@ -31,7 +31,7 @@ from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
 from chatsearch.parse.spans import spans
-from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance, target_of, with_compass_pairs
+from chatsearch.parse.utterance import KINDS, SWAP, Ambiguity, Fact, Utterance, target_of, with_compass_pairs
 from chatsearch.vocab import RELATIONS, Observation
 
 SAME = "same"
@@ -219,6 +219,9 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
     what a correction changes, and what a question or command is about. An observation whose
     polarity is in doubt (``doubt[i] >= POLARITY_DOUBT``) is held back (``Utterance.held``)."""
     u = Utterance(text=text, kind=kind, raw=raw, retract=kind == "correction" and not facts)
+    if not facts and kind in ("correction", "other") and SWAP.search(text) \
+            and len({o.target for o in ctx.before}) == 2:  # "wait, other way round"
+        u.kind, u.swap, u.retract = "correction", True, False
     if kind_share:
         u.kind_share = {k: round(v, 4) for k, v in kind_share.items()}
     expanded, doubts = [], []  # "se of 8" read as south of 8 alone: east of 8 too, with the same doubt

@@ -56,6 +56,7 @@ class Utterance:
     corrections: list[Fact] = field(default_factory=list)
     raw: str = ""
     retract: bool = False  # a correction with no facts at all ("scratch that"): drop the line before
+    swap: bool = False  # "the other way round": the line before's two targets change places
     #: facts the parser read but is not sure of (whether the target is or is not there): never
     #: fused; the operator is told and may say them again
     held: list[Observation] = field(default_factory=list)
@@ -68,6 +69,8 @@ class Utterance:
         if self.kind == "observation":
             return list(self.observations)
         if self.kind == "correction":
+            if self.swap:
+                return swap_targets(list(previous or []))
             if self.retract:
                 return []
             if not self.corrections:  # its places could not be used: nothing changes
@@ -129,6 +132,22 @@ def with_compass_pairs(text: str, facts: list[Fact]) -> list[Fact]:
                 if g not in out:
                     out.insert(out.index(f) + 1, g)
     return out
+
+
+#: a line that says the two targets of the line before are the other way round
+SWAP = re.compile(r"\b(other way (a)?round|the other way around|vice versa|swap (them|those|the two)|reverse (that|those|them))\b",
+                  re.I)
+
+
+def swap_targets(previous: list[Observation]) -> list[Observation]:
+    """The facts of a line about two targets with the targets changed round ("red car on oak
+    street, blue car behind 4" -> the blue car on oak street, the red one behind 4); other lines
+    unchanged."""
+    both = list(dict.fromkeys(o.target for o in previous))
+    if len(both) != 2:
+        return previous
+    other = {both[0]: both[1], both[1]: both[0]}
+    return [Observation(other[o.target], o.relation, o.landmark, o.negated) for o in previous]
 
 
 def said_before(facts) -> str:
