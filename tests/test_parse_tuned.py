@@ -80,6 +80,10 @@ def test_resolve_takes_a_part_of_a_place_for_the_place():
     assert isinstance(resolve("the mall area", lms), Ambiguous)  # west or east: ask
     assert isinstance(resolve("that area", lms), Reference)
     assert isinstance(resolve("the car park area", lms), NotOnMap)
+    named = ("arts area", "arts centre", "harbour area", "harbour", "test site")
+    for name in ("arts area", "harbour area", "test site"):  # a name that ends in such a word is found first
+        assert resolve(name, named) == Resolved(name)
+    assert resolve("the harbour bit", named) == Resolved("harbour")
 
 
 def test_resolve_asks_rather_than_guess_and_says_what_is_not_there():
@@ -138,17 +142,33 @@ def test_utterances_fuse_only_observations_and_report_the_rest():
 
 
 def test_a_direction_between_two_gives_both_facts_whatever_the_model_wrote():
-    ctx = ParseContext(LMS, ("dog",))
-    u = build_utterance("dog se of 8", "observation", [Fact("dog", "south of", "8", False)], ctx, doubt=[0.3])
+    ctx = ParseContext(LMS, ("dog", "cat"))
+
+    def fused(text, facts, **kw):
+        return build_utterance(text, "observation", facts, ctx, **kw)
+
+    u = fused("dog se of 8", [Fact("dog", "south of", "8", False)], doubt=[0.3])
     assert u.held == [Observation("dog", "south of", "building 8"), Observation("dog", "east of", "building 8")]
-    u = build_utterance("not NW of the 6, near 3", "observation",
-                        [Fact("dog", "north of", "6", True), Fact("dog", "west of", "6", True), Fact("dog", "near", "3", False)], ctx)
+    u = fused("not NW of the 6, near 3", [Fact("dog", "north of", "6", True), Fact("dog", "west of", "6", True),
+                                          Fact("dog", "near", "3", False)])
     assert u.fusable() == [Observation("dog", "north of", "building 6", True), Observation("dog", "west of", "building 6", True),
                            Observation("dog", "near", "building 3")]  # nothing doubled
-    u = build_utterance("north of 10 and east of 12", "observation",
-                        [Fact("dog", "north of", "10", False), Fact("dog", "east of", "12", False)], ctx)
-    assert len(u.fusable()) == 2  # two directions said apart are no pair
-    assert len(build_utterance("swings near 4", "observation", [Fact("dog", "near", "4", False)], ctx).fusable()) == 1
+    u = fused("dog ne of 8 and cat sw of 12", [Fact("dog", "north of", "8"), Fact("cat", "south of", "12")])
+    assert set(u.fusable()) == {Observation("dog", "north of", "building 8"), Observation("dog", "east of", "building 8"),
+                                Observation("cat", "south of", "building 12"), Observation("cat", "west of", "building 12")}
+    # the pair belongs to one place: "1" is not the start of "12"
+    u = fused("dog west of 1 and sw of 12", [Fact("dog", "west of", "1"), Fact("dog", "south of", "12"),
+                                             Fact("dog", "west of", "12")])
+    assert Observation("dog", "south of", "building 1") not in u.fusable()
+    # the place's other half already said (for another target, or denied, or held): nothing added
+    u = fused("dog ne of 8, cat north of 8", [Fact("dog", "north of", "8"), Fact("dog", "east of", "8"),
+                                              Fact("cat", "north of", "8")])
+    assert Observation("cat", "east of", "building 8") not in u.fusable()
+    u = fused("dog se of 8, not east", [Fact("dog", "south of", "8"), Fact("dog", "east of", "8", True)])
+    assert u.fusable() == [Observation("dog", "south of", "building 8"), Observation("dog", "east of", "building 8", True)]
+    u = fused("dog se of building 8", [Fact("dog", "south of", "building 8"), Fact("dog", "east of", "8")], doubt=[0.01, 0.6])
+    assert u.fusable() == [Observation("dog", "south of", "building 8")]  # the model's own doubtful half stays held
+    assert fused("swings south of 4", [Fact("dog", "south of", "4")]).fusable() == [Observation("dog", "south of", "building 4")]
 
 
 def test_facts_the_model_both_asserts_and_denies_are_held_back():
@@ -175,8 +195,12 @@ def test_the_other_way_round_swaps_the_two_targets_of_the_line_before():
     u = build_utterance("wait other way round", "other", [], ctx)
     assert u.kind == "correction" and u.fusable(list(before)) == [Observation("blue car", "at", "lavaca street"),
                                                                   Observation("red car", "behind", "building 4")]
-    one = replace(ctx, before=before[:1])  # one target before: nothing to swap, a remark stays a remark
+    for asked in ("maybe it's the other way round?", "is it vice versa", "no idea, could be vice versa"):
+        assert build_utterance(asked, "other", [], ctx).kind == "other", asked  # a question or a guess
+    one = replace(ctx, before=before[:1])  # one target before: nothing to swap
     assert build_utterance("other way round", "other", [], one).kind == "other"
+    u = build_utterance("other way round", "correction", [], one)
+    assert u.fusable(list(before[:1])) == list(before[:1])  # not taken for "scratch that"
     assert build_utterance("ok", "other", [], ctx).kind == "other"
 
 

@@ -41,6 +41,7 @@ def installed(tmp_path_factory):
     # the venv holds torch (gigabytes); pytest keeps its last three temporary folders, so repeated
     # runs would fill a small disk
     shutil.rmtree(work / "venv", ignore_errors=True)
+    shutil.rmtree(work / "cache", ignore_errors=True)
 
 
 def test_the_wheel_carries_its_assets(installed):

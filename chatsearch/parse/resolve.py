@@ -249,7 +249,20 @@ def _score(mw: list[str], name: str) -> float:
 
 
 def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
-    """``Resolved``, ``Ambiguous``, ``NotOnMap`` or ``Reference`` for ``phrase`` (module doc)."""
+    """``Resolved``, ``Ambiguous``, ``NotOnMap`` or ``Reference`` for ``phrase`` (module doc).
+    A phrase that fits nothing and ends in a word for a part of a place fits that place ("the
+    west mall area"); a name that ends in such a word ("arts area") is found first."""
+    res = _resolve(phrase, landmarks)
+    words_ = phrase.split()
+    while isinstance(res, NotOnMap) and len(words_) > 1 and fold(words_[-1])[-1:] and fold(words_[-1])[-1] in PART_WORDS:
+        words_ = words_[:-1]
+        shorter = _resolve(" ".join(words_), landmarks)
+        if not isinstance(shorter, NotOnMap):
+            return shorter
+    return res
+
+
+def _resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
     raw = phrase.strip()
     mw = _nicknamed(fold(raw))
     while len(mw) > 1 and mw[0] in ("not", "no"):  # "not target, costco": the name is after the "not"
@@ -257,9 +270,6 @@ def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
         raw = raw.split(None, 1)[1] if " " in raw else raw
     if not mw:
         return NotOnMap(raw)
-    while len(mw) > 1 and mw[-1] in PART_WORDS and not all(w in REFERENCE for w in mw):  # "the west mall area"
-        mw = mw[:-1]
-        raw = raw.rsplit(None, 1)[0] if len(raw.split()) > 1 else raw
     lms = list(landmarks)
     n = building_number(mw, raw)
     if n is not None:

@@ -31,7 +31,7 @@ from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
 from chatsearch.parse.spans import spans
-from chatsearch.parse.utterance import KINDS, SWAP, Ambiguity, Fact, Utterance, target_of, with_compass_pairs
+from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance, says_swap, target_of, with_compass_pairs
 from chatsearch.vocab import RELATIONS, Observation
 
 SAME = "same"
@@ -219,21 +219,27 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
     what a correction changes, and what a question or command is about. An observation whose
     polarity is in doubt (``doubt[i] >= POLARITY_DOUBT``) is held back (``Utterance.held``)."""
     u = Utterance(text=text, kind=kind, raw=raw, retract=kind == "correction" and not facts)
-    if not facts and kind in ("correction", "other") and SWAP.search(text) \
-            and len({o.target for o in ctx.before}) == 2:  # "wait, other way round"
-        u.kind, u.swap, u.retract = "correction", True, False
+    if not facts and kind in ("correction", "other") and says_swap(text):  # "wait, other way round"
+        if len({o.target for o in ctx.before}) == 2:
+            u.kind, u.swap, u.retract = "correction", True, False
+        else:  # nothing to change round: not a retraction either
+            u.retract = False
     if kind_share:
         u.kind_share = {k: round(v, 4) for k, v in kind_share.items()}
-    expanded, doubts = [], []  # "se of 8" read as south of 8 alone: east of 8 too, with the same doubt
-    for j, f in enumerate(facts):
-        d = doubt[j] if doubt is not None and j < len(doubt) else None
-        expanded.append(f)
-        doubts.append(d)
-        for g in with_compass_pairs(text, [f])[1:]:
-            if g not in facts and g not in expanded:
-                expanded.append(g)
-                doubts.append(d)
-    facts, doubt = expanded, (doubts if doubt is not None else None)
+    def same_place(a: str, b: str) -> bool:
+        ra, rb = resolve(a, ctx.landmarks), resolve(b, ctx.landmarks)
+        return a == b or (isinstance(ra, Resolved) and isinstance(rb, Resolved) and ra.landmark == rb.landmark)
+
+    paired = with_compass_pairs(text, facts, same_place)  # "se of 8" read as south of 8 alone: east of 8 too
+    if len(paired) > len(facts):
+        doubts, k = [], 0
+        for g in paired:  # an added fact follows the one it completes, with its doubt
+            if k < len(facts) and g is facts[k]:
+                doubts.append(doubt[k] if doubt is not None and k < len(doubt) else None)
+                k += 1
+            else:
+                doubts.append(doubts[-1])
+        facts, doubt = paired, (doubts if doubt is not None else None)
     denied: set[tuple[str, str]] = set()  # (target, landmark) of "not same @ X" in an observation
     last: str | None = None
     for j, f in enumerate(facts):

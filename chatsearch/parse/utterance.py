@@ -115,28 +115,46 @@ COMPASS_PAIRS = {"north-east": ("north of", "east of"), "northeast": ("north of"
                  "south-west": ("south of", "west of"), "southwest": ("south of", "west of"),
                  "ne": ("north of", "east of"), "nw": ("north of", "west of"), "se": ("south of", "east of"),
                  "sw": ("south of", "west of"), "n.e.": ("north of", "east of")}
-_PAIR = re.compile(r"(?<![\w.])(" + "|".join(sorted(map(re.escape, COMPASS_PAIRS), key=len, reverse=True)) +
-                   r")(?![\w-])\W*(?:(?:of|from|side of)\b\W*)?(?:the\s+)?(.*)", re.I)
+#: the words for a direction between two that the parser reads (the corpus's and a few more)
+PAIR_WORDS = {**COMPASS_PAIRS, "n.w.": ("north of", "west of"), "s.e.": ("south of", "east of"),
+              "s.w.": ("south of", "west of"), "north east": ("north of", "east of"),
+              "north west": ("north of", "west of"), "south east": ("south of", "east of"),
+              "south west": ("south of", "west of")}
+_PAIR = "|".join(sorted(map(re.escape, PAIR_WORDS), key=len, reverse=True))
 
 
-def with_compass_pairs(text: str, facts: list[Fact]) -> list[Fact]:
-    """``facts`` with the other half of each direction between two that the sentence says of a
-    place ("dog se of 8" read as *south of 8* alone gains *east of 8*)."""
+def with_compass_pairs(text: str, facts: list[Fact], same_place=None) -> list[Fact]:
+    """``facts`` with the other half of a direction between two that the sentence says of a
+    place ("dog se of 8" read as *south of 8* alone gains *east of 8*), where no fact about
+    that place has the other half yet (with either polarity, for any target).
+    ``same_place(a, b)`` says whether two place phrases are one place (default: equal)."""
+    same_place = same_place or (lambda a, b: a == b)
+    low = text.lower()
     out = list(facts)
-    for m in _PAIR.finditer(text.lower()):
-        pair, after = COMPASS_PAIRS[m.group(1).lower()], m.group(2)
-        for f in list(out):
-            if f.relation in pair and f.place != SAME and after.startswith(f.place.lower()):
-                other = pair[1] if f.relation == pair[0] else pair[0]
-                g = Fact(f.target, other, f.place, f.negated)
-                if g not in out:
-                    out.insert(out.index(f) + 1, g)
+    for f in facts:
+        if f.place == SAME:
+            continue
+        for m in re.finditer(rf"(?<![\w.])({_PAIR})(?![\w-])\W*(?:(?:side\s+)?(?:of|from)\s+)?(?:the\s+)?"
+                             rf"{re.escape(f.place.lower())}(?!\w)", low):
+            pair = PAIR_WORDS[m.group(1)]
+            if f.relation not in pair:
+                continue
+            other = pair[1] if f.relation == pair[0] else pair[0]
+            if not any(g.relation == other and same_place(g.place, f.place) for g in out):
+                out.insert(out.index(f) + 1, Fact(f.target, other, f.place, f.negated))
     return out
 
 
 #: a line that says the two targets of the line before are the other way round
-SWAP = re.compile(r"\b(other way (a)?round|the other way around|vice versa|swap (them|those|the two)|reverse (that|those|them))\b",
-                  re.I)
+SWAP = re.compile(r"\b(other way (a)?round|the other way around|vice versa|swap (them|those|the two))\b", re.I)
+#: words that make such a line a question or a guess, not a correction
+_NOT_SURE = re.compile(r"\?|\b(maybe|perhaps|might|could|not sure|no idea|is it|are they|do you|did|can't|cannot)\b", re.I)
+
+
+def says_swap(text: str) -> bool:
+    """Whether a line says "the other way round" as a correction ("wait, other way round"),
+    not asks or guesses it ("maybe it's the other way round?")."""
+    return bool(SWAP.search(text)) and not _NOT_SURE.search(text) and len(text.split()) <= 10
 
 
 def swap_targets(previous: list[Observation]) -> list[Observation]:
