@@ -29,6 +29,7 @@ SETS = {
     "external-h": "parse_external_h.jsonl",
     "external-i": "parse_external_i.jsonl",
     "external-j": "parse_external_j.jsonl",
+    "external-k": "parse_external_k.jsonl",
     "external-dev": "parse_external_dev.jsonl",
     "dev": "parse_dev.jsonl",
     "dev2": "parse_dev2.jsonl",
