@@ -226,6 +226,7 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
             u.retract = False
     if kind_share:
         u.kind_share = {k: round(v, 4) for k, v in kind_share.items()}
+
     def same_place(a: str, b: str) -> bool:
         ra, rb = resolve(a, ctx.landmarks), resolve(b, ctx.landmarks)
         return a == b or (isinstance(ra, Resolved) and isinstance(rb, Resolved) and ra.landmark == rb.landmark)
