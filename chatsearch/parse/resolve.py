@@ -254,7 +254,7 @@ def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
     west mall area"); a name that ends in such a word ("arts area") is found first."""
     res = _resolve(phrase, landmarks)
     words_ = phrase.split()
-    while isinstance(res, NotOnMap) and len(words_) > 1 and fold(words_[-1])[-1:] and fold(words_[-1])[-1] in PART_WORDS:
+    while isinstance(res, NotOnMap) and len(words_) > 1 and (fold(words_[-1]) or [""])[-1] in PART_WORDS:
         words_ = words_[:-1]
         shorter = _resolve(" ".join(words_), landmarks)
         if not isinstance(shorter, NotOnMap):

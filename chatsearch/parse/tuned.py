@@ -31,10 +31,10 @@ from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
 from chatsearch.parse.spans import spans
-from chatsearch.parse.utterance import KINDS, Ambiguity, Fact, Utterance, says_swap, target_of, with_compass_pairs
+from chatsearch.parse.utterance import (KINDS, SAME, Ambiguity, Fact, Utterance, says_swap, target_of,
+                                       with_compass_pairs)
 from chatsearch.vocab import RELATIONS, Observation
 
-SAME = "same"
 #: an observation is held back, not fused, when at the token after its target the runner-up of
 #: " not" and the likeliest other token (the model's weights before any grammar: mostly a
 #: relation word, not always) has at least this share of the two's probability (``doubts``);

@@ -128,9 +128,11 @@ def with_compass_pairs(text: str, facts: list[Fact], same_place=None) -> list[Fa
     place ("dog se of 8" read as *south of 8* alone gains *east of 8*), where no fact about
     that place has the other half yet (with either polarity, for any target).
     ``same_place(a, b)`` says whether two place phrases are one place (default: equal)."""
-    same_place = same_place or (lambda a, b: a == b)
     low = text.lower()
     out = list(facts)
+    if not re.search(rf"(?<![\w.])({_PAIR})(?![\w-])", low):
+        return out
+    same_place = same_place or (lambda a, b: a == b)
     for f in facts:
         if f.place == SAME:
             continue
