@@ -281,6 +281,28 @@ def test_corpus_says_outside_and_not_far_from_as_people_mean_them():
             assert out and not any((f.relation, f.negated) == ("inside", False) and f.place in out for f in facts), e
 
 
+def test_corpus_labels_reports_passed_on_lookalikes_and_gone_as_people_mean_them():
+    from chatsearch.parse.corpus import ELIDED, PASSED_ON, RELATIVES
+    ex = generate(6000, seed=7)
+    passed = [e for e in ex if any(e.sentence.lower().startswith(p) for p in PASSED_ON)]
+    assert len(passed) > 10 and all(e.answer.startswith("observation | ") for e in passed)  # still a report
+    lookalike = [e for e in ex if e.category != "correction" and re.search(r"\b(not ours|wrong one|doesn't match|wrong colour|someone else's)\b", e.sentence.lower())]
+    assert len(lookalike) > 10 and all(e.answer == "other" for e in lookalike)  # one of its kind, not ours
+    relatives = [e for e in ex if e.category == "other" and any(e.sentence.lower().startswith(w) for w in RELATIVES)]
+    assert relatives and all(e.answer == "other" for e in relatives)
+    gone = [e for e in ex if re.search(r"\bgone from\b", e.sentence.lower())]
+    assert gone
+    for e in gone:
+        _, facts = read_answer(" " + e.answer, e.targets)
+        assert [(f.relation, f.negated) for f in facts] == [("at", True)], e
+    elided = [e for e in ex if e.category == "contrast" and re.search(
+        r"(" + "|".join(re.escape(w) for ws in ELIDED.values() for w in ws) + r")( i think)?[.!]*( over)?$", e.sentence.lower())
+        and " not " in f" {e.sentence.lower()} " and not re.search(r"\b(or|nor|neither)\b", e.sentence.lower())]
+    assert elided
+    for e in elided:  # "not behind 1, it's in front": two facts about one place
+        _, facts = read_answer(" " + e.answer, e.targets)
+        assert len({f.place for f in facts}) == 1 and sorted(f.negated for f in facts) == [False, True], e
+
 def test_the_model_reads_what_the_line_before_said():
     from chatsearch.parse.finetune import prompt_text
 

@@ -272,6 +272,14 @@ OPENERS = ("",) * 36 + ("ok ", "ok so ", "um ", "uh ", "hey ", "update: ", "copy
            "hmm ", "right, ", "heads up, ", "ok, ", "yeah ", "well ", "listen, ", "fyi ", "control here, ",
            "unit 2 to base, ", "base, ", "robot, ", "base to robot: ", "copy that. ", "robot 1, ", "control to robot, ",
            "robot: ", "operator to robot, ", "roger. ")
+ELIDED = {"in front of": ("in front", "at the front", "out front"), "behind": ("behind", "round the back", "at the back"),
+          "inside": ("inside", "in it"), "north of": ("north", "on the north side"), "south of": ("south", "to the south"),
+          "east of": ("east", "on the east side"), "west of": ("west", "to the west"), "near": ("near it", "close by"),
+          "around": ("around it",), "next to": ("next to it", "beside it"), "across from": ("across from it", "opposite")}
+PASSED_ON = ("a witness says ", "witness says ", "the guard says ", "a guard told me ", "caller says ",
+             "someone told me ", "dispatch says ", "a bystander reports ", "security reports ", "got a report: ",
+             "a shopkeeper says ", "the cleaner says ", "a student said ", "the owner thinks ", "guy at the counter said ",
+             "a passer-by says ", "reception says ", "my colleague says ", "the driver said ", "a neighbour says ")
 CLOSERS = ("",) * 20 + (".",) * 8 + ("!", " over", ", over", " lol", " i think", " pls check", " asap", "...",
            " - over", " thanks", " 👍", " !!", " maybe", ", copy?")
 #: what people add after a place that names no other place (times, headings, states)
@@ -281,6 +289,14 @@ AFTER_PLACE = (" now", " just now", " a minute ago", " 5 min ago", " earlier", "
 #: things near a target that are not the target, with what people add to say so
 NOT_OURS = (", not ours", ", not our guy", ", he hasn't seen anything", ", different one", ", not the one we want",
             ", just fyi", ", ignore it", ", wrong one", "", "", "")
+SAME_KIND_NOT_OURS = ("there's {a} {n} {ph} {p} but it's not ours", "{a} {n} {ph} {p}, not ours",
+                      "found {a} {n} {ph} {p} but it's the wrong one", "{a} {n} {ph} {p} - different one",
+                      "saw another {n} {ph} {p}, not the one we want", "there is {a} {n} {ph} {p}, not our {n} though",
+                      "{a} {n} {ph} {p} but it doesn't match", "someone else's {n} is {ph} {p}",
+                      "{a} {n} {ph} {p}, wrong colour", "false alarm, the {n} {ph} {p} isn't ours")
+RELATIVES = ("the mother", "her mum", "his dad", "the father", "the owner", "her brother", "his sister",
+             "the kid's mum", "the grandmother", "the teacher", "the dog's owner", "the caller", "the witness",
+             "the boy's father", "her husband")
 DISTRACTORS = ("a police car", "a van", "a taxi", "an ambulance", "a delivery truck", "a man in a yellow vest",
                "a woman with a pram", "a guard", "a security guard", "some tourists", "a cyclist", "a kid on a scooter",
                "a street sweeper", "the mail van", "a dog walker", "a bus", "a black suv", "another robot",
@@ -685,10 +701,12 @@ class Gen:
         return targets + [o], {**calls, o: words_ + [TARGET_WORDS[o][0].removeprefix("the ")]}
 
     def framed(self, o):
-        """A generated (text, facts) with an opener and a closer round the text; None stays None."""
+        """A generated (text, facts) with an opener and a closer round the text; None stays None.
+        Now and then the report is passed on ("a witness says ..."): still a report."""
         if o is None:
             return None
-        return self.r.choice(OPENERS) + o[0] + self.r.choice(CLOSERS), o[1]
+        opener = self.r.choice(PASSED_ON) if o[1] and self.r.random() < 0.05 else self.r.choice(OPENERS)
+        return opener + o[0] + self.r.choice(CLOSERS), o[1]
 
     def line(self):
         r = self.r
@@ -1063,7 +1081,9 @@ class Gen:
             return text.strip(), [fact(tgt, rel2, False, span_of(sq))]
         if r.random() < 0.3 and not w.kind == "unknown":  # "forget the park bit": the fact about that place goes
             text = r.choice(("forget the {w} bit", "scratch the {w} part", "ignore the {w} part", "forget {w}",
-                             "drop the {w} bit", "not {w}, ignore that bit", "scratch {w}")).format(w=sw)
+                             "drop the {w} bit", "not {w}, ignore that bit", "scratch {w}", "ignore the part about {w}",
+                             "forget the bit about {w}", "scratch what i said about {w}", "disregard the {w} part",
+                             "leave out {w}")).format(w=sw)
             self.before = [(tgt, rel2, q.name, False), (tgt, relw, w.name, False)][::r.choice((1, -1))]
             return text, [fact(tgt, "same", True, span_of(sw))]
         text = r.choice(("scratch that", "ignore that", "forget what i said", "disregard my last message",
@@ -1214,7 +1234,7 @@ class Gen:
         rel, ph = self.relation(p)
         k = r.random()
         if k < 0.35:
-            who = r.choice(OTHERS)
+            who = r.choice(OTHERS) if r.random() < 0.75 else r.choice(RELATIVES)
             if any(w in who for w in targets) or ("man" in who and "person" in targets):
                 who = "a guard"
             verb = r.choice(("is", "is standing", "was", "is waiting", "just walked", "is sitting", "was seen", "is parked"))
@@ -1444,6 +1464,11 @@ class Gen:
                              "{t} isnt {ph} {p}. {pr}s {ph2} {it}", "not {ph} {p} - {ph2} {it}",
                              "{t} is not {ph} {p}, rather {ph2} {it}"))
             facts = [fact(tgt, rel, True, P), fact(tgt, rel2, False, P)]
+            if rel2 in ELIDED and r.random() < 0.4:  # "not behind 1, it's in front": the place is not said again
+                form = r.choice(("{t} isn't {ph} {p}, {pr}'s {el}", "not {ph} {p}, {el}", "not {ph} {p} after all, {pr}'s {el}",
+                                 "{pr}'s not {ph} {p}, more like {el}", "{t} is not {ph} {p}, {pr} {is_} {el}",
+                                 "not {ph} {p}, {pr}'s {el} i think", "{t}'s not {ph} {p} - {el}")).replace(
+                    "{el}", r.choice(ELIDED[rel2]))
         elif k < 0.32:  # r1 P, not r2 P
             form = r.choice(("{t} is {ph} {p}, not {ph2} {it}", "{pr}'s {ph} {p}, not {ph2} {it}",
                              "there's a {tb} {ph} {p}, not {ph2} {it}", "{ph} {p} not {ph2} {it}",
@@ -1583,10 +1608,16 @@ class Gen:
         return text, [fact(tgt, rel, neg, span_of(sp))]
 
     def distractor(self, places, targets, calls):
-        """Something or someone near a place that is not the target: nothing to fuse."""
+        """Something or someone near a place that is not the target: nothing to fuse. Also one of
+        the target's kind that is not the one searched for ("a dog near 4 but it's not ours")."""
         r = self.r
         p = self.place(places, 0.05)
         rel, ph = self.relation(p)
+        if r.random() < 0.3:
+            noun = r.choice([w for w in calls[targets[0]] if w.startswith("the ") and "target" not in w]
+                            or ["the " + targets[0]]).removeprefix("the ")
+            form = r.choice(SAME_KIND_NOT_OURS)
+            return form.format(a="an" if noun[0] in "aeiou" else "a", n=noun, ph=ph, p=p.say(r)), []
         who = r.choice(DISTRACTORS)
         if any(t in who for t in targets):
             who = "a guard"
@@ -1633,6 +1664,12 @@ class Gen:
                     return text, [fact(t, "inside", True, span_of(x)) for x in (sp, sq)
                                   for t in self.unnamed(text, tsay, tgt, targets)]
             return text, [fact(t, "inside", True, span_of(sp)) for t in self.unnamed(text, tsay, tgt, targets)]
+        if k < 0.8:  # "gone from 9": it was there and is not now
+            text = r.choice(("{t}'s gone from {p}", "{t} is gone from {p}", "{t} has left {p}", "{t} gone from {p}, someone moved it",
+                             "{t} isn't at {p} any more", "{p}: {tb} gone", "{t} was at {p} but gone now",
+                             "{t} no longer at {p}", "{t} moved, not at {p} now", "{t} disappeared from {p}")).format(
+                t=tsay, tb=tsay.removeprefix("the "), p=sp)
+            return text, [fact(tgt, "at", True, span_of(sp))]
         rel, ph = self.relation(p)
         if rel == "far from":
             rel, ph = "near", "near"
