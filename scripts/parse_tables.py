@@ -31,6 +31,7 @@ SETS = {
     "external-j": "parse_external_j.jsonl",
     "external-k": "parse_external_k.jsonl",
     "external-l": "parse_external_l.jsonl",
+    "external-m": "parse_external_m.jsonl",
     "external-dev": "parse_external_dev.jsonl",
     "dev": "parse_dev.jsonl",
     "dev2": "parse_dev2.jsonl",
