@@ -12,7 +12,7 @@ import pytest
 
 from chatsearch.parse.base import ParseContext
 from chatsearch.parse.corpus import generate
-from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
+from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, names_no_place, resolve
 from chatsearch.parse.spans import spans, words
 from chatsearch.parse.tuned import answer_fits, build_utterance, grammar_for, read_answer
 from chatsearch.parse.utterance import SAME, Fact, apply_correction, said_before
@@ -187,6 +187,64 @@ def test_facts_the_model_both_asserts_and_denies_are_held_back():
     assert u.fusable() == []
     u = build_utterance("x", "observation", [Fact("dog", "near", "4", False), Fact("dog", SAME, "5", True)], ctx)
     assert u.fusable() == [Observation("dog", "near", "building 4")]  # "near 4, not 5"
+
+
+def test_what_the_line_says_not_of_is_not_asserted():
+    ctx = ParseContext(LMS, ("child",))
+    u = build_utterance("correction, that was south of 6 not north, over", "correction",
+                        [Fact("child", "south of", "6"), Fact("child", "north of", "6")], ctx)
+    assert u.corrections == [Fact("child", "south of", "building 6"), Fact("child", "north of", SAME, True)]
+    before = [Observation("child", "north of", "building 6")]
+    assert apply_correction(before, u.corrections) == [Observation("child", "south of", "building 6")]
+    u = build_utterance("north-east of 12, not north-west", "observation",
+                        [Fact("child", "north of", "12"), Fact("child", "east of", "12"), Fact("child", "west of", "12")], ctx)
+    assert u.fusable() == [Observation("child", "north of", "building 12"), Observation("child", "east of", "building 12"),
+                           Observation("child", "west of", "building 12", True)]
+    # another place, or no other fact about the place: as the model wrote it
+    facts = [Fact("child", "behind", "6"), Fact("child", "in front of", "7")]
+    assert build_utterance("behind 6, not in front of 7", "observation", facts, ctx).fusable() == [
+        Observation("child", "behind", "building 6"), Observation("child", "in front of", "building 7")]
+    facts = [Fact("child", "north of", "6", True), Fact("child", "south of", "6")]
+    assert build_utterance("not north of 6, south", "observation", facts, ctx).fusable() == [
+        Observation("child", "north of", "building 6", True), Observation("child", "south of", "building 6")]
+
+
+def test_two_streets_read_for_their_corner_are_the_corner():
+    ctx = ParseContext(LMS, ("bag",))
+    corner = Observation("bag", "at", "6th street & lavaca street")
+    u = build_utterance("corner of 6th and lavaca", "observation",
+                        [Fact("bag", "across from", "6th"), Fact("bag", "across from", "lavaca")], ctx)
+    assert u.fusable() == [corner]
+    u = build_utterance("on lavaca st, at the corner with 6th", "observation",
+                        [Fact("bag", "at", "lavaca st"), Fact("bag", "next to", "6th")], ctx)
+    assert u.fusable() == [Observation("bag", "at", "lavaca street"), corner]
+    # no "corner" in the line, or streets that do not meet on this map: as the model wrote them
+    facts = [Fact("bag", "near", "6th"), Fact("bag", "near", "lavaca")]
+    assert build_utterance("near 6th and lavaca", "observation", facts, ctx).fusable() == [
+        Observation("bag", "near", "6th street"), Observation("bag", "near", "lavaca street")]
+    u = build_utterance("corner of mannerheimintie and 6th", "observation",
+                        [Fact("bag", "at", "mannerheimintie"), Fact("bag", "at", "6th")], ctx)
+    assert len(u.fusable()) == 2
+    # on a real map, whose corners are named "corner of A and B"
+    from chatsearch.world.regions import load_map
+
+    m = load_map("helsinki-paasivuorenkatu")
+    u = build_utterance("corner of paasivuorenkatu and saariniemenkatu", "observation",
+                        [Fact("bag", "across from", "paasivuorenkatu"), Fact("bag", "across from", "saariniemenkatu")],
+                        ParseContext.from_map(m, ("bag",)))
+    assert u.fusable() == [Observation("bag", "at", "corner of Paasivuorenkatu and Saariniemenkatu")]
+
+
+def test_people_and_call_signs_the_model_took_for_places_are_no_places():
+    ctx = ParseContext(LMS, ("child",))
+    u = build_utterance("found him at 3 with a police officer, over", "observation",
+                        [Fact("child", "at", "3"), Fact("child", "near", "police officer")], ctx)
+    assert u.fusable() == [Observation("child", "at", "building 3")] and u.unknown == []
+    u = build_utterance("unit 12, last seen by the fence, over", "observation",
+                        [Fact("child", "west of", "unit 12"), Fact("child", "by", "the fence")], ctx)
+    assert u.unknown == ["the fence"]  # a place off the map is still said
+    assert names_no_place("mall security") and names_no_place("her mother") and names_no_place("bravo 1")
+    assert not names_no_place("the security office") and not names_no_place("guard house") and not names_no_place("the fence")
 
 
 def test_the_other_way_round_swaps_the_two_targets_of_the_line_before():

@@ -74,6 +74,20 @@ PART_WORDS = {"area", "bit", "part", "premises", "site", "surroundings"}
 REFERENCE = {"it", "there", "that", "this", "same", "one", "building", "place", "spot", "here", "them", "its",
              "itself", "area", "that one", "bldg", "those", "these", "they", "where"}
 STOP = {"the", "a", "an", "of", "at", "in", "on", "to"}
+#: a phrase off the map that names people, not a place ("the police officer", "mall security",
+#: "her mother"), or a radio call sign or word ("unit 12", "bravo 1", "roger"): no place was said
+_PERSON = re.compile(r"^((the|a|an|our|my|his|her|their|your|some|that|this)\s+)?([\w'-]+\s+){0,2}"
+                     r"(officers?|police|cops?|security|guards?|suspects?|mother|mum|mom|father|dad|husband|wife|"
+                     r"brother|sister|son|daughter|boy|girl|man|woman|lady|guy|kid|driver|staff|friend|colleague|"
+                     r"owner|witness|nurse|vicar|landlord|teacher|people|animal)$")
+_CALL_SIGN = re.compile(r"^(unit|steward|alpha|bravo|charlie|delta|echo|foxtrot|team|patrol|squad|mobile)\s+\w+$|"
+                        r"^(roger|copy|over|base|control|dispatch)$")
+
+
+def names_no_place(phrase: str) -> bool:
+    """Whether a phrase that is not on the map names people or is radio talk, not a place."""
+    p = " ".join(phrase.lower().split())
+    return bool(_PERSON.match(p) or _CALL_SIGN.match(p))
 
 
 @dataclass(frozen=True)

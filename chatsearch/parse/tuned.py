@@ -29,10 +29,10 @@ from pathlib import Path
 from chatsearch.errors import ChatsearchError, UnknownLandmark
 from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
-from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, resolve
+from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, names_no_place, resolve
 from chatsearch.parse.spans import spans
-from chatsearch.parse.utterance import (KINDS, SAME, Ambiguity, Fact, Utterance, says_swap, target_of,
-                                       with_compass_pairs)
+from chatsearch.parse.utterance import (KINDS, SAME, Ambiguity, Fact, Utterance, at_corners, denied_as_said, says_swap,
+                                       target_of, with_compass_pairs)
 from chatsearch.vocab import RELATIONS, Observation
 
 #: an observation is held back, not fused, when at the token after its target the runner-up of
@@ -231,6 +231,8 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
         ra, rb = resolve(a, ctx.landmarks), resolve(b, ctx.landmarks)
         return a == b or (isinstance(ra, Resolved) and isinstance(rb, Resolved) and ra.landmark == rb.landmark)
 
+    if kind in ("observation", "correction"):  # "south of 6, not north" read with north of 6 asserted
+        facts = denied_as_said(text, facts, same_place, correction=kind == "correction")
     paired = with_compass_pairs(text, facts, same_place)  # "se of 8" read as south of 8 alone: east of 8 too
     if len(paired) > len(facts):
         doubts, k = [], 0
@@ -267,6 +269,8 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
                 continue
             else:
                 assert isinstance(res, NotOnMap)
+                if names_no_place(res.phrase):  # "near @ police officer", "at @ unit 12": no place was said
+                    continue
                 if res.phrase not in u.unknown:
                     u.unknown.append(res.phrase)
                 continue
@@ -299,7 +303,20 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
               or (not o.negated and (o.target, o.landmark) in denied)]:
         u.observations.remove(o)
         u.held.append(o)
+    if "corner" in text.lower():  # two streets read for the corner of both
+        u.observations = at_corners(text, u.observations, corners_of(ctx))
     return u
+
+
+def corners_of(ctx: ParseContext) -> dict:
+    """The map's intersections by their two streets: {frozenset((street a, street b)): corner}, all
+    canonical ids (from the names "a & b")."""
+    out = {}
+    for name in ctx.landmarks:
+        parts = [p.strip() for p in name.split("&")]
+        if len(parts) == 2 and all(parts) and not name.startswith("corner of"):
+            out.setdefault(frozenset(ctx.canonical(p) for p in parts), ctx.canonical(name))
+    return out
 
 
 class TunedParser:

@@ -147,6 +147,68 @@ def with_compass_pairs(text: str, facts: list[Fact], same_place=None) -> list[Fa
     return out
 
 
+#: words that say a relation, for reading "not <relation>" in a line
+_REL_WORDS = {**PAIR_WORDS, "north": ("north of",), "south": ("south of",), "east": ("east of",), "west": ("west of",),
+              "in front": ("in front of",), "at the front": ("in front of",), "behind": ("behind",),
+              "round the back": ("behind",), "inside": ("inside",), "near": ("near",), "next to": ("next to",),
+              "beside": ("next to",), "across from": ("across from",), "opposite": ("across from",)}
+_REL = "|".join(sorted(map(re.escape, _REL_WORDS), key=len, reverse=True))
+
+
+def denied_as_said(text: str, facts: list[Fact], same_place=None, correction: bool = False) -> list[Fact]:
+    """``facts`` with a fact the line says "not" of made negated, where the model wrote it as
+    asserted beside another asserted fact about the same place: "south of 6, not north" read as
+    *south of 6* and *north of 6* is *south of 6* and *not north of 6* ("north-east of 12, not
+    north-west": *not west of 12*). A relation the line also says without "not" is left alone.
+    In a correction the denied fact names what was wrong (*not north of @ same*)."""
+    low = text.lower()
+    if not re.search(r"\bnot\b", low):
+        return facts
+    said, denied = set(), set()
+    for m in re.finditer(rf"(\bnot\s+(?:the\s+)?)?(?<![\w.-])({_REL})(?![\w-])", low):
+        (denied if m.group(1) else said).update(_REL_WORDS[m.group(2)])
+    only_denied = denied - said
+    if not only_denied:
+        return facts
+    same_place = same_place or (lambda a, b: a == b)
+    out = list(facts)
+    for i, f in enumerate(facts):
+        if (not f.negated and f.relation in only_denied and f.place != SAME
+                and any(g is not f and not g.negated and g.relation not in only_denied and g.relation != SAME
+                        and same_place(g.place, f.place) for g in facts)):
+            out[i] = Fact(f.target, f.relation, SAME if correction else f.place, True)
+    return out
+
+
+def at_corners(text: str, obs: list[Observation], corners: dict) -> list[Observation]:
+    """``obs`` with two facts about two streets that meet read as the corner the line names
+    ("the corner of sofiankatu and aleksanterinkatu" read as *across from* each street is *at
+    sofiankatu & aleksanterinkatu*; "on snellmaninkatu, at the corner with rauhankatu" keeps *at
+    snellmaninkatu* and reads the other as the corner). Only where the line says "corner" and
+    the map has that intersection: ``corners`` maps the two streets (a frozenset) to it)."""
+    if not corners or not re.search(r"\bcorner\b", text.lower()):
+        return obs
+    out = list(obs)
+    for a in obs:
+        for b in obs:
+            if a is b or a not in out or b not in out or a.target != b.target or a.negated != b.negated:
+                continue
+            corner = corners.get(frozenset((a.landmark, b.landmark)))
+            if corner is None or b.relation == "at" and a.relation != "at":
+                continue
+            at = Observation(a.target, "at", corner, a.negated)
+            i = out.index(b)
+            if a.relation == "at":  # "on A, at the corner with B": on A, at the corner
+                out[i:i + 1] = [] if at in out else [at]
+            else:  # both read as something else of each street: the corner alone
+                j = out.index(a)
+                out[min(i, j)] = at
+                del out[max(i, j)]
+                if out.count(at) > 1:
+                    out.remove(at)
+    return out
+
+
 #: a line that says the two targets of the line before are the other way round
 SWAP = re.compile(r"\b(other way (a)?round|the other way around|vice versa|swap (them|those|the two))\b", re.I)
 #: words that make such a line a question or a guess, not a correction
