@@ -15,7 +15,7 @@ from chatsearch.parse.corpus import generate
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, names_no_place, resolve
 from chatsearch.parse.spans import spans, words
 from chatsearch.parse.tuned import answer_fits, build_utterance, grammar_for, read_answer
-from chatsearch.parse.utterance import SAME, Fact, apply_correction, said_before
+from chatsearch.parse.utterance import SAME, Fact, apply_correction, number_not_place, said_before
 from chatsearch.vocab import Observation
 
 NAMES = ["city library", "claudia taylor johnson hall", "taylor hall", "mannerheimintie", "mannerheiminaukio",
@@ -58,6 +58,8 @@ def test_resolve_takes_names_run_together_and_short_for_station():
     esp = ("building 4", "pohjoisesplanadi", "eteläesplanadi", "espan lava")
     assert resolve("pohjois espa", esp) == Resolved("pohjoisesplanadi")  # both words cut short, run together
     assert resolve("etela espa", esp) == Resolved("eteläesplanadi")
+    assert resolve("eteläespa", esp + ("eteläranta",)) == Resolved("eteläesplanadi")  # the nickname inside a word
+
     assert resolve("warehouse 4", esp) == Resolved("building 4")
     hki = ("building 3", "mannerheimintie", "aleksanterinkatu", "sofiankatu", "keskuskatu", "rauhankatu",
            "snellmaninkatu", "pohjoisesplanadi", "eteläesplanadi", "aleksanterinkatu & sofiankatu",
@@ -69,6 +71,16 @@ def test_resolve_takes_names_run_together_and_short_for_station():
     assert resolve("aleksi keskuskatu corner", hki) == Resolved("aleksanterinkatu & keskuskatu")
     assert resolve("rauhankatu snellmaninkatu corner", hki) == Resolved("rauhankatu & snellmaninkatu")
     assert isinstance(resolve("corner simonkatu", hki), NotOnMap)  # a street the map does not have
+
+def test_resolve_takes_a_part_of_a_place_a_short_word_and_a_name_in_digits():
+    lms = ("building 2", "taylor hall", "taylor house", "market parking", "science library", "science building",
+           "san jacinto blvd", "7-eleven", "city library")
+    assert resolve("taylor hall foyer", lms) == Resolved("taylor hall")  # not "taylor house": the foyer is a part
+    assert resolve("market parking level 3", lms) == Resolved("market parking")
+    assert resolve("sci library", lms) == Resolved("science library")
+    assert resolve("san jac", lms) == Resolved("san jacinto blvd")
+    assert resolve("711", lms) == Resolved("7-eleven") and resolve("2", lms) == Resolved("building 2")
+    assert isinstance(resolve("the foyer", lms), NotOnMap) and resolve("712", lms) == NotOnMap("building 712")
 
 
 def test_resolve_takes_a_part_of_a_place_for_the_place():
@@ -245,6 +257,66 @@ def test_people_and_call_signs_the_model_took_for_places_are_no_places():
     assert u.unknown == ["the fence"]  # a place off the map is still said
     assert names_no_place("mall security") and names_no_place("her mother") and names_no_place("bravo 1")
     assert not names_no_place("the security office") and not names_no_place("guard house") and not names_no_place("the fence")
+
+
+def test_what_the_line_saw_that_is_not_the_target_is_not_fused():
+    ctx = ParseContext(LMS, ("dog",))
+    u = build_utterance("a brown dog by 4 but it isn't ours, ours is grey", "observation",
+                        [Fact("dog", "by", "4"), Fact("dog", "at", "grey")], ctx)
+    assert u.kind == "other" and u.fusable() == [] and u.unknown == []
+    u = build_utterance("some man hanging around 9, not our suspect", "observation",
+                        [Fact("dog", "around", "9"), Fact("dog", "by", "our suspect", True)], ctx)
+    assert u.kind == "other" and u.fusable() == []
+    u = build_utterance("a dog by 4, not ours. ours might be behind 6", "observation",  # what comes after still counts
+                        [Fact("dog", "by", "4"), Fact("dog", "behind", "6")], ctx)
+    assert u.fusable() == [Observation("dog", "behind", "building 6")]
+    u = build_utterance("our dog is behind 6, ours is by the gate too", "observation",
+                        [Fact("dog", "behind", "6")], ctx)  # "ours is by ..." is a report
+    assert u.fusable() == [Observation("dog", "behind", "building 6")]
+
+
+def test_numbers_said_as_measures_times_and_ages_are_no_buildings():
+    ctx = ParseContext(LMS, ("child",))
+    u = build_utterance("she was near 3 about 12 mins ago", "observation",
+                        [Fact("child", "near", "3"), Fact("child", "near", "12", True)], ctx)
+    assert u.fusable() == [Observation("child", "near", "building 3")] and u.unknown == []
+    u = build_utterance("shes 7, pink coat, last seen by 2", "observation",
+                        [Fact("child", "at", "7"), Fact("child", "by", "2")], ctx)
+    assert u.fusable() == [Observation("child", "by", "building 2")]
+    u = build_utterance("by 12, 12 m from the door", "observation", [Fact("child", "by", "12")], ctx)
+    assert u.fusable() == [Observation("child", "by", "building 12")]  # said once as a building: a building
+    assert number_not_place("not 100% sure", "100") and not number_not_place("behind 10", "10")
+
+
+def test_a_target_with_the_other_and_both_of_them_share_the_facts():
+    ctx = ParseContext(LMS, ("bag", "person"))
+    u = build_utterance("bag's with him, he is in front of 5", "observation",
+                        [Fact("bag", "next to", "him"), Fact("person", "in front of", "5")], ctx)
+    assert set(u.fusable()) == {Observation("person", "in front of", "building 5"),
+                                Observation("bag", "in front of", "building 5")} and u.unknown == []
+    u = build_utterance("found the guy and the bag, both behind 8", "observation", [Fact("bag", "behind", "8")], ctx)
+    assert set(u.fusable()) == {Observation("bag", "behind", "building 8"),
+                                Observation("person", "behind", "building 8")}
+    u = build_utterance("both gone from 3, the bag last seen near 9", "observation", [Fact("bag", "near", "9")], ctx)
+    assert u.fusable() == [Observation("bag", "near", "building 9")]  # the facts are the bag's
+    u = build_utterance("the man is inside 2, bag still missing", "observation",
+                        [Fact("person", "inside", "2"), Fact("bag", "inside", "2", True)], ctx)
+    assert u.fusable() == [Observation("person", "inside", "building 2")]  # missing is not "not there"
+    u = build_utterance("waiting in front of 5 by the steps", "observation",
+                        [Fact("person", "in front of", "5"), Fact("person", "at", "5")], ctx)
+    assert u.fusable() == [Observation("person", "in front of", "building 5")]  # at 5 says no more
+
+
+def test_a_correction_does_not_deny_what_it_replaces_and_a_different_one_takes_it_back():
+    before = (Observation("bag", "behind", "building 4"),)
+    ctx = replace(ParseContext(LMS, ("bag",)), before=before)
+    u = build_utterance("sorry, behind 6, not 4", "correction",
+                        [Fact("bag", "behind", "6"), Fact("bag", "behind", "4", True)], ctx)
+    assert u.fusable(list(before)) == [Observation("bag", "behind", "building 6")]
+    u = build_utterance("forget it, that one was a different bag", "correction", [Fact("bag", "same", "same")], ctx)
+    assert u.retract and u.fusable(list(before)) == []
+    u = build_utterance("sorry, not behind it", "correction", [Fact("bag", "behind", "4", True)], ctx)
+    assert u.fusable(list(before)) == [Observation("bag", "behind", "building 4", True)]  # alone: the denial stands
 
 
 def test_the_other_way_round_swaps_the_two_targets_of_the_line_before():

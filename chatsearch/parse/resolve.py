@@ -69,7 +69,9 @@ GENERIC = {"street", "avenue", "road", "lane", "boulevard", "drive", "way", "pla
            "churchyard", "boat", "ship", "compound"}
 #: words after a name that say a part of the place or the ground round it: the place itself
 #: ("the west mall area", "the shop bit")
-PART_WORDS = {"area", "bit", "part", "premises", "site", "surroundings"}
+PART_WORDS = {"area", "bit", "part", "premises", "site", "surroundings", "lobby", "foyer", "reception", "entrance",
+              "basement", "roof", "rooftop", "stairwell", "stairs", "level", "floor", "wing", "corridor", "hallway",
+              "atrium", "doorway"}
 #: a phrase made only of these points back at a place already named
 REFERENCE = {"it", "there", "that", "this", "same", "one", "building", "place", "spot", "here", "them", "its",
              "itself", "area", "that one", "bldg", "those", "these", "they", "where"}
@@ -223,6 +225,8 @@ def _word_fits(m: str, n: str) -> int:
         return 2
     if len(m) >= 4 and len(n) >= 4 and fuzz.ratio(m, n) >= 84:
         return 1
+    if len(m) == 3 and m.isalpha() and len(n) >= 5 and n.startswith(m):  # "sci library", "san jac"
+        return 1
     if len(m) >= 5 and len(n) >= 5 and DamerauLevenshtein.distance(m, n) <= 1:  # "kaisma" for kiasma
         return 1
     return 0
@@ -264,14 +268,23 @@ def _score(mw: list[str], name: str) -> float:
 
 def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
     """``Resolved``, ``Ambiguous``, ``NotOnMap`` or ``Reference`` for ``phrase`` (module doc).
-    A phrase that fits nothing and ends in a word for a part of a place fits that place ("the
-    west mall area"); a name that ends in such a word ("arts area") is found first."""
+    A phrase that fits nothing, or several places, and ends in words for a part of a place fits
+    that place ("the west mall area", "taylor hall foyer", "market parking level 3"); a name that
+    ends in such a word ("arts area") is found first."""
     res = _resolve(phrase, landmarks)
     words_ = phrase.split()
-    while isinstance(res, NotOnMap) and len(words_) > 1 and (fold(words_[-1]) or [""])[-1] in PART_WORDS:
-        words_ = words_[:-1]
+
+    def part_words(ws) -> int:  # how many last words say a part: "lobby" 1, "level 2" 2
+        last = (fold(ws[-1]) or [""])[-1]
+        if last in PART_WORDS:
+            return 1
+        before = (fold(ws[-2]) or [""])[-1] if len(ws) > 2 else ""
+        return 2 if before in PART_WORDS and re.fullmatch(r"\d+", last) else 0
+
+    while not isinstance(res, (Resolved, Reference)) and len(words_) > 1 and part_words(words_):
+        words_ = words_[:-part_words(words_)]
         shorter = _resolve(" ".join(words_), landmarks)
-        if not isinstance(shorter, NotOnMap):
+        if isinstance(shorter, Resolved) or (isinstance(res, NotOnMap) and not isinstance(shorter, NotOnMap)):
             return shorter
     return res
 
@@ -288,7 +301,11 @@ def _resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
     n = building_number(mw, raw)
     if n is not None:
         bid = f"building {n}"
-        return Resolved(bid) if bid in lms else NotOnMap(bid)
+        if bid in lms:
+            return Resolved(bid)
+        said = "".join(digits(mw))  # "711" for 7-eleven
+        numbered = [x for x in lms if not re.fullmatch(r"building \d+", x) and "".join(digits(fold(x))) == said]
+        return Resolved(numbered[0]) if len(numbered) == 1 else NotOnMap(bid)
     if all(w in REFERENCE for w in mw) or " ".join(mw) in REFERENCE:
         return Reference(raw)
     named = [x for x in lms if not re.fullmatch(r"building \d+", x)]
@@ -312,7 +329,11 @@ def _resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
 
 def _nicknamed(words: list[str]) -> list[str]:
     """A mention's words with Helsinki nicknames said in full ("mansku" -> mannerheimintie)."""
-    return [NICKNAMES.get(w, w) for w in words]
+    out = []
+    for w in words:  # "eteläespa": a nickname at the end of a word is said in full there too
+        tail = next((k for k in NICKNAMES if len(w) >= len(k) + 3 and w.endswith(k)), None)
+        out.append(NICKNAMES.get(w) or (w[: -len(tail)] + NICKNAMES[tail] if tail else w))
+    return out
 
 
 def _clipped(name: str, m: str) -> bool:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from pathlib import Path
 
 from chatsearch.errors import ChatsearchError, UnknownLandmark
@@ -31,8 +32,9 @@ from chatsearch.parse.base import ParseContext, check_length
 from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, names_no_place, resolve
 from chatsearch.parse.spans import spans
-from chatsearch.parse.utterance import (KINDS, SAME, Ambiguity, Fact, Utterance, at_corners, denied_as_said, says_swap,
-                                       target_of, with_compass_pairs)
+from chatsearch.parse.utterance import (KINDS, RETRACT, SAME, Ambiguity, Fact, Utterance, at_corners, denied_as_said,
+                                       names_target, not_ours_at, number_not_place, says_swap, target_of, tidy,
+                                       with_compass_pairs)
 from chatsearch.vocab import RELATIONS, Observation
 
 #: an observation is held back, not fused, when at the token after its target the runner-up of
@@ -226,6 +228,16 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
             u.retract = False
     if kind_share:
         u.kind_share = {k: round(v, 4) for k, v in kind_share.items()}
+    cut = not_ours_at(text) if kind == "observation" and facts else None
+    if cut is not None:  # "a dog near 4 but it's not ours": what it saw before that is someone else's
+        low, kept = text.lower(), []
+        for k, f in enumerate(facts):
+            if f.place != SAME and f.relation != SAME and low.find(f.place) > cut \
+                    and isinstance(resolve(f.place, ctx.landmarks), Resolved):
+                kept.append(k)
+        facts, doubt = [facts[k] for k in kept], ([doubt[k] for k in kept if k < len(doubt)] if doubt else doubt)
+        if not facts:
+            kind = u.kind = "other"
 
     def same_place(a: str, b: str) -> bool:
         ra, rb = resolve(a, ctx.landmarks), resolve(b, ctx.landmarks)
@@ -244,10 +256,14 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
                 doubts.append(doubts[-1])
         facts, doubt = paired, (doubts if doubt is not None else None)
     denied: set[tuple[str, str]] = set()  # (target, landmark) of "not same @ X" in an observation
+    with_other: list[tuple[str, str]] = []  # "the bag is with him": (bag, person)
     last: str | None = None
     for j, f in enumerate(facts):
         if f.place == SAME:
             lm = SAME
+        elif number_not_place(text, f.place) or re.search(rf"\b(called|named)\s+{re.escape(f.place)}\b",
+                                                          text.lower()):
+            continue  # "10 mins ago", "not 100%", "hes 6"; "a retriever called max": no place
         else:
             res = resolve(f.place, ctx.landmarks)
             if isinstance(res, Ambiguous):  # names of one landmark ("a & b", "corner of a and b") are one
@@ -270,6 +286,11 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
             else:
                 assert isinstance(res, NotOnMap)
                 if names_no_place(res.phrase):  # "near @ police officer", "at @ unit 12": no place was said
+                    continue
+                other = next((t for t in ctx.targets if t != f.target and names_target(res.phrase, t)), None)
+                if other is not None:  # "the bag is with him": where he is
+                    if not f.negated:
+                        with_other.append((f.target, other))
                     continue
                 if res.phrase not in u.unknown:
                     u.unknown.append(res.phrase)
@@ -303,6 +324,21 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
               or (not o.negated and (o.target, o.landmark) in denied)]:
         u.observations.remove(o)
         u.held.append(o)
+    if kind == "observation":
+        for t, other in with_other:
+            u.observations += [o2 for o in list(u.observations) if o.target == other and not o.negated
+                               if (o2 := Observation(t, o.relation, o.landmark, False)) not in u.observations]
+        u.observations = tidy(text, u.observations, ctx.targets)
+    if kind == "correction" and u.corrections:
+        held = set(ctx.before)
+        kept = [g for g in u.corrections if not (g.negated and SAME not in (g.relation, g.place) and Observation(
+            g.target, g.relation, g.place, False) in held)]
+        if any(not g.negated and SAME not in (g.relation, g.place) for g in kept):
+            u.corrections = kept  # "sorry, behind the chapel, not koiton": the fact it replaces is not denied too
+        only_target = all(g.relation == SAME and g.place == SAME and not g.negated for g in u.corrections)
+        if only_target and RETRACT.search(text) and ctx.before \
+                and all(o.target in {g.target for g in u.corrections} for o in ctx.before):
+            u.corrections, u.retract = [], True  # "scratch that, that was a different blue car"
     if "corner" in text.lower():  # two streets read for the corner of both
         u.observations = at_corners(text, u.observations, corners_of(ctx))
     return u

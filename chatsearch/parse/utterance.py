@@ -312,3 +312,85 @@ def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Obse
         if o not in dedup:
             dedup.append(o)
     return dedup
+
+
+#: a line that says what it saw is not the target: "..., not ours", "not our suspect", "but
+#: it's the wrong one", "ours is black" (but not "ours is behind 6", which is a report)
+_PLACE_WORD = (r"by|near|at|in|on|behind|next|inside|outside|north|south|east|west|across|around|opposite|still|"
+               r"missing|lost|somewhere|probably|maybe|not|over|up|down|round|beside|outside|under|close|there")
+NOT_OURS = re.compile(r"\b(not ours|isn'?t ours|not our \w+|not the one we('re| are)? (want|after|looking for)|"
+                      r"(the )?wrong one|a different one|"
+                      r"(but|and|,)\s*ours (is|was|has) (a |an )?(?!(" + _PLACE_WORD + r")\b)\w+)", re.I)
+
+
+def not_ours_at(text: str) -> int | None:
+    """Where a line starts to say that what it saw is not the target ("a dog near 4 but it's
+    not ours", "loitering by kaivopiha, not our suspect", "a bike on postikuja but it's a red
+    one, ours is black"), or None."""
+    m = NOT_OURS.search(text)
+    return m.start() if m else None
+
+
+#: units after a number that make it a measure, not a building: "10 mins ago", "20 m", "100%"
+_UNIT = (r"\s*(%|percent\b|mins?\b|minutes?\b|m\b|meters?\b|metres?\b|yards?\b|yds\b|ft\b|feet\b|km\b|secs?\b|"
+         r"seconds?\b|hours?\b|hrs?\b|years?\b|yrs?\b|yo\b|pm\b|am\b|o'?clock\b)")
+_AGE = r"\b(age|aged|he'?s|she'?s|hes|shes)\s+"
+
+
+def number_not_place(text: str, place: str) -> bool:
+    """Whether a place the model read is a bare number that the line only says as a measure,
+    a time or an age ("about 10 mins ago", "not 100%", "hes 6, red swim shorts")."""
+    p = place.strip().lower()
+    if not p.isdigit():
+        return False
+    low = text.lower()
+    said = list(re.finditer(rf"(?<![\w.]){p}(?![\w.])", low))
+    return bool(said) and all(re.match(_UNIT, low[m.end():]) or re.search(_AGE + r"$", low[:m.start()]) for m in said)
+
+
+#: words of a target that people use for it: a place phrase made of them names the target
+TARGET_WORDS = {"bicycle": ("bike", "bicycle", "cycle"), "child": ("kid", "child", "boy", "girl", "son", "daughter"),
+                "dog": ("dog", "pup", "puppy"), "person": ("man", "woman", "guy", "person", "suspect"),
+                "suitcase": ("suitcase", "case", "luggage"), "laptop": ("laptop", "computer")}
+_PEOPLE = ("person", "child", "man", "woman", "boy", "girl", "kid", "suspect")
+_PRONOUN = re.compile(r"^(him|her|them|his \w+|her \w+|their \w+)$")
+
+
+def names_target(phrase: str, target: str) -> bool:
+    """Whether a place phrase the model read is the target itself ("bag next to @ him" when the
+    other target is a person, "backpack next to @ bike" when it is the bicycle)."""
+    p = " ".join(re.sub(r"^(the|a|an|our|my)\s+", "", phrase.lower()).split())
+    if any(w in target for w in _PEOPLE) and _PRONOUN.match(p):
+        return True
+    words = TARGET_WORDS.get(target.split()[-1], ()) + (target, target.split()[-1])
+    return p in words or (p.split() or [""])[-1] in words and len(p.split()) <= 2
+
+
+#: a line that says a target is missing says nothing about where it is not
+MISSING = re.compile(r"\b(missing|unaccounted for|still lost)\b", re.I)
+#: "both" of the two targets (not "both sides")
+BOTH = re.compile(r"\b(both|the two of them)\b"
+                  r"(?!\s+(sides?|ways?|ends?|streets?|buildings?|doors?|entrances?|corners?|of)\b)", re.I)
+#: a correction line that takes the line before back
+RETRACT = re.compile(r"\b(scratch|disregard|ignore|forget|different|wrong one|false alarm|never mind|cancel)\b", re.I)
+
+
+def tidy(text: str, obs: list[Observation], targets) -> list[Observation]:
+    """The observations of one line as people mean them: *at X* beside another relation to X
+    ("sitting in front of the pond café" read as in front of and at) goes; a target said to be
+    "missing" while the other is at X is not denied at X ("person is in the student union, bag's
+    still missing"); "both" of two targets gives each the facts written for one."""
+    out = [o for o in obs if not (o.relation == "at" and not o.negated and any(
+        p.target == o.target and p.landmark == o.landmark and not p.negated and p.relation != "at" for p in obs))]
+    if MISSING.search(text):
+        out = [o for o in out if not (o.negated and any(
+            p.target != o.target and p.landmark == o.landmark and not p.negated for p in out))]
+    named = {o.target for o in out}
+    both = BOTH.search(text)
+    if len(targets) == 2 and len(named) == 1 and both and not set(re.findall(r"[a-z]+", text[both.end():].lower())) & (
+            set(next(iter(named)).split()) | set(TARGET_WORDS.get(next(iter(named)).split()[-1], ()))):
+        # (not "both vans gone from the compound, red one last seen on elm st": that is the red one's)
+        other = next(t for t in targets if t not in named)
+        out += [Observation(other, o.relation, o.landmark, o.negated) for o in out
+                if Observation(other, o.relation, o.landmark, o.negated) not in out]
+    return out
