@@ -319,6 +319,30 @@ def test_a_correction_does_not_deny_what_it_replaces_and_a_different_one_takes_i
     assert u.fusable(list(before)) == [Observation("bag", "behind", "building 4", True)]  # alone: the denial stands
 
 
+def test_directions_the_line_does_not_say_go_and_corners_of_a_map_are_two():
+    ctx = ParseContext(LMS, ("bag",))
+    u = build_utterance("the bag is just beneath building 9 on the screen", "observation",
+                        [Fact("bag", "south of", "building 9"), Fact("bag", "east of", "building 9")], ctx)
+    assert u.fusable() == [Observation("bag", "south of", "building 9")]
+    u = build_utterance("bag at the upper right of 9", "observation", [Fact("bag", "north of", "9")], ctx)
+    assert set(u.fusable()) == {Observation("bag", "north of", "building 9"), Observation("bag", "east of", "building 9")}
+    u = build_utterance("bag se of 9", "observation", [Fact("bag", "south of", "9"), Fact("bag", "east of", "9")], ctx)
+    assert len(u.fusable()) == 2  # a direction between two keeps both
+    u = build_utterance("bag north of 9 and east of 10", "observation",
+                        [Fact("bag", "north of", "9"), Fact("bag", "east of", "10")], ctx)
+    assert len(u.fusable()) == 2
+
+
+def test_a_number_said_as_a_time_after_a_place_is_not_part_of_it():
+    ctx = ParseContext(LMS + ("campus green", "h&m", "depot 3"), ("dog",))
+    u = build_utterance("dog on the campus green 20 min ago", "observation", [Fact("dog", "at", "campus green 20")], ctx)
+    assert u.fusable() == [Observation("dog", "at", "campus green")] and u.unknown == []
+    u = build_utterance("dog seen by the library 2230", "observation", [Fact("dog", "by", "library 2230")], ctx)
+    assert u.fusable() == [Observation("dog", "by", "city library")]
+    assert resolve("h and m", ctx.landmarks) == Resolved("h&m") and resolve("depot 3", ctx.landmarks) == Resolved("depot 3")
+    assert resolve("buildings 8", ctx.landmarks) == Resolved("building 8")
+
+
 def test_the_other_way_round_swaps_the_two_targets_of_the_line_before():
     before = (Observation("red car", "at", "lavaca street"), Observation("blue car", "behind", "building 4"))
     ctx = replace(ParseContext(LMS, ("red car", "blue car")), before=before)

@@ -177,8 +177,8 @@ def building_number(words: list[str], raw: str) -> int | None:
         return None
     nums = [w for w in ws if w.isdigit()]
     rest = [w for w in ws if not w.isdigit()]
-    if len(nums) == 1:
-        if all(w in BUILDING_WORDS or _typo_of_building(w) for w in rest):
+    if len(nums) == 1:  # "buildings 8 and 9" read as "buildings 8": building 8
+        if all(w in BUILDING_WORDS or w in ("buildings", "bldgs") or _typo_of_building(w) for w in rest):
             return int(nums[0])
         return None
     if nums:
@@ -298,6 +298,9 @@ def _resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
     if not mw:
         return NotOnMap(raw)
     lms = list(landmarks)
+    exact = [x for x in lms if fold(x) == fold(raw) or fold(x.replace("&", " and ")) == fold(raw)]
+    if len(exact) == 1:  # "warehouse 5" where the map has a warehouse 5; "h and m" for h&m
+        return Resolved(exact[0])
     n = building_number(mw, raw)
     if n is not None:
         bid = f"building {n}"

@@ -25,6 +25,7 @@ import hashlib
 import json
 import os
 import re
+from dataclasses import replace
 from pathlib import Path
 
 from chatsearch.errors import ChatsearchError, UnknownLandmark
@@ -33,8 +34,8 @@ from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, names_no_place, resolve
 from chatsearch.parse.spans import spans
 from chatsearch.parse.utterance import (KINDS, RETRACT, SAME, Ambiguity, Fact, Utterance, at_corners, denied_as_said,
-                                       names_target, not_ours_at, number_not_place, says_swap, target_of, tidy,
-                                       with_compass_pairs)
+                                       names_target, not_ours_at, number_not_place, place_without_measure,
+                                       said_directions, says_swap, target_of, tidy, with_compass_pairs)
 from chatsearch.vocab import RELATIONS, Observation
 
 #: an observation is held back, not fused, when at the token after its target the runner-up of
@@ -245,6 +246,12 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
 
     if kind in ("observation", "correction"):  # "south of 6, not north" read with north of 6 asserted
         facts = denied_as_said(text, facts, same_place, correction=kind == "correction")
+    facts = [replace(f, place=place_without_measure(text, f.place)) if f.place != SAME else f for f in facts]
+    if kind in ("observation", "correction"):  # "below building 14" read as south and east of 14
+        kept = said_directions(text, facts, same_place)
+        if doubt is not None and len(kept) < len(facts):
+            doubt = [d for f, d in zip(facts, doubt) if any(f is g for g in kept)]
+        facts = kept
     paired = with_compass_pairs(text, facts, same_place)  # "se of 8" read as south of 8 alone: east of 8 too
     if len(paired) > len(facts):
         doubts, k = [], 0

@@ -119,7 +119,11 @@ COMPASS_PAIRS = {"north-east": ("north of", "east of"), "northeast": ("north of"
 PAIR_WORDS = {**COMPASS_PAIRS, "n.w.": ("north of", "west of"), "s.e.": ("south of", "east of"),
               "s.w.": ("south of", "west of"), "north east": ("north of", "east of"),
               "north west": ("north of", "west of"), "south east": ("south of", "east of"),
-              "south west": ("south of", "west of")}
+              "south west": ("south of", "west of"), "top left": ("north of", "west of"),
+              "top right": ("north of", "east of"), "bottom left": ("south of", "west of"),
+              "bottom right": ("south of", "east of"), "upper left": ("north of", "west of"),
+              "upper right": ("north of", "east of"), "lower left": ("south of", "west of"),
+              "lower right": ("south of", "east of")}
 _PAIR = "|".join(sorted(map(re.escape, PAIR_WORDS), key=len, reverse=True))
 
 
@@ -394,3 +398,46 @@ def tidy(text: str, obs: list[Observation], targets) -> list[Observation]:
         out += [Observation(other, o.relation, o.landmark, o.negated) for o in out
                 if Observation(other, o.relation, o.landmark, o.negated) not in out]
     return out
+
+
+#: the words a line can say one of the four directions with (on a map: "above", "to the right of")
+DIRECTION_WORDS = {"north of": {"north", "n", "northern", "northward", "northwards", "northbound", "above", "top",
+                                "upper", "up", "northside"},
+                   "south of": {"south", "s", "southern", "southward", "southwards", "southbound", "below", "bottom",
+                                "lower", "down", "beneath", "under", "southside"},
+                   "east of": {"east", "e", "eastern", "eastward", "eastwards", "eastbound", "right", "eastside"},
+                   "west of": {"west", "w", "western", "westward", "westwards", "westbound", "left", "westside"}}
+
+
+def said_directions(text: str, facts: list[Fact], same_place=None) -> list[Fact]:
+    """``facts`` without a direction the line does not say, where the model wrote it beside
+    another direction of the same target and place that the line does say ("directly below
+    building 14" read as south of and east of 14 is south of 14). A line that says a direction
+    between two ("se of 8", "top left of 17") keeps both."""
+    low = text.lower()
+    if re.search(rf"(?<![\w.])({_PAIR})(?![\w-])", low):
+        return facts
+    said = set(re.findall(r"[a-z]+", low))
+    same_place = same_place or (lambda a, b: a == b)
+
+    def says(rel):
+        return bool(DIRECTION_WORDS[rel] & said)
+
+    return [f for f in facts if not (
+        f.relation in DIRECTION_WORDS and not says(f.relation) and any(
+            g is not f and g.target == f.target and g.relation in DIRECTION_WORDS and g.relation != f.relation
+            and says(g.relation) and same_place(g.place, f.place) for g in facts))]
+
+
+def place_without_measure(text: str, place: str) -> str:
+    """A place the model read with a number the line says as a measure or a time after it
+    ("the quad 10 min ago" read as *quad 10*, "costa 0215"): the place without that number."""
+    m = re.fullmatch(r"(.+?)\s+(\d+)", place.strip())
+    if not m:
+        return place
+    head, n = m.groups()
+    low = text.lower()
+    if number_not_place(text, n) or (len(n) == 4 and int(n[:2]) < 24 and int(n[2:]) < 60
+                                     and re.search(rf"(?<!\w){n}\s*(h|hrs|hours)?\W*$", low)):
+        return head
+    return place
