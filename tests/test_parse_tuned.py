@@ -343,6 +343,39 @@ def test_a_number_said_as_a_time_after_a_place_is_not_part_of_it():
     assert resolve("buildings 8", ctx.landmarks) == Resolved("building 8")
 
 
+def test_the_post_processing_leaves_alone_what_it_must_not_touch():
+    camp = ("building 1", "building 2", "carnegie hall", "vanderbilt hall", "west mall", "dogwood street", "2nd avenue",
+            "mannerheimintie", "barley house")
+    for phrase in ("the van", "the dog", "the car", "the east wing", "the 2nd floor", "the top floor", "west stairwell"):
+        assert isinstance(resolve(phrase, camp), NotOnMap), phrase  # no short cut or part word makes them places
+    two = ParseContext(camp, ("bag", "person"))
+    u = build_utterance("the bag is far from him now, he's inside 2", "observation",
+                        [Fact("bag", "far from", "him"), Fact("person", "inside", "2")], two)
+    assert u.fusable() == [Observation("person", "inside", "building 2")]  # far from him is not with him
+    u = build_utterance("bag is inside 1, checked both floors", "observation", [Fact("bag", "inside", "1")], two)
+    assert u.fusable() == [Observation("bag", "inside", "building 1")]
+    u = build_utterance("the missing man is by 1, the bag is not by 1", "observation",
+                        [Fact("person", "by", "1"), Fact("bag", "by", "1", True)], two)
+    assert len(u.fusable()) == 2  # a denial the line says stands
+    dog = ParseContext(LMS, ("dog",))
+    u = build_utterance("a grey dog by 14 but not ours, ours is at 4", "observation",
+                        [Fact("dog", "by", "14"), Fact("dog", "at", "4")], dog)
+    assert u.fusable() == [Observation("dog", "at", "building 4")]  # "4" is not the 4 of "14"
+    for line in ("our dog is behind 6, ours is the black lab", "dog is behind 6, the robot went to the wrong one",
+                 "dog's inside 6, not our building btw"):
+        u = build_utterance(line, "observation", [Fact("dog", "behind" if "behind" in line else "inside", "6")], dog)
+        assert u.kind == "observation" and len(u.fusable()) == 1, line
+    u = build_utterance("dog is noth of 9, a bit east of it too", "observation",
+                        [Fact("dog", "north of", "9"), Fact("dog", "east of", "9")], dog)
+    assert len(u.fusable()) == 2  # "noth" says north
+    u = build_utterance("the dog is at the pub called barley house", "observation", [Fact("dog", "at", "barley house")], dog)
+    assert u.fusable() == [Observation("dog", "at", "barley house")]
+    before = (Observation("dog", "near", "building 4"), Observation("dog", "behind", "building 6"))
+    u = build_utterance("sorry, it's behind 6, not near 4", "correction",
+                        [Fact("dog", "behind", "6"), Fact("dog", "near", "4", True)], replace(dog, before=before))
+    assert u.fusable(list(before)) == [Observation("dog", "behind", "building 6")]
+
+
 def test_the_other_way_round_swaps_the_two_targets_of_the_line_before():
     before = (Observation("red car", "at", "lavaca street"), Observation("blue car", "behind", "building 4"))
     ctx = replace(ParseContext(LMS, ("red car", "blue car")), before=before)

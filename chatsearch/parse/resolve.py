@@ -72,6 +72,9 @@ GENERIC = {"street", "avenue", "road", "lane", "boulevard", "drive", "way", "pla
 PART_WORDS = {"area", "bit", "part", "premises", "site", "surroundings", "lobby", "foyer", "reception", "entrance",
               "basement", "roof", "rooftop", "stairwell", "stairs", "level", "floor", "wing", "corridor", "hallway",
               "atrium", "doorway"}
+#: words that say where in a place, not which place ("the east wing", "the top floor")
+_WHERE_ON = {"north", "south", "east", "west", "top", "bottom", "upper", "lower", "ground", "first", "second", "third",
+             "main", "back", "front", "side", "left", "right", "middle", "far", "near", "inner", "outer", "rear"}
 #: a phrase made only of these points back at a place already named
 REFERENCE = {"it", "there", "that", "this", "same", "one", "building", "place", "spot", "here", "them", "its",
              "itself", "area", "that one", "bldg", "those", "these", "they", "where"}
@@ -225,8 +228,6 @@ def _word_fits(m: str, n: str) -> int:
         return 2
     if len(m) >= 4 and len(n) >= 4 and fuzz.ratio(m, n) >= 84:
         return 1
-    if len(m) == 3 and m.isalpha() and len(n) >= 5 and n.startswith(m):  # "sci library", "san jac"
-        return 1
     if len(m) >= 5 and len(n) >= 5 and DamerauLevenshtein.distance(m, n) <= 1:  # "kaisma" for kiasma
         return 1
     return 0
@@ -248,6 +249,11 @@ def _score(mw: list[str], name: str) -> float:
             return 100.0
         distinct = [w for w in mw if w not in GENERIC]
         fits = [max((_word_fits(w, n) for n in nw), default=0) for w in mw]
+        if len(mw) >= 2 and 0 in fits and any(f >= 2 for f in fits):
+            # a word cut to three letters beside a word that fits ("sci library", "san jac"), never
+            # alone ("the van" is no vanderbilt hall)
+            fits = [f or (1 if len(w) == 3 and w.isalpha() and any(len(n) >= 5 and n.startswith(w) for n in nw) else 0)
+                    for w, f in zip(mw, fits)]
         generic_ok = all(f > 0 for w, f in zip(mw, fits) if w in GENERIC)
         if distinct:
             df = [f for w, f in zip(mw, fits) if w not in GENERIC]
@@ -283,6 +289,9 @@ def resolve(phrase: str, landmarks: tuple[str, ...] | list[str]):
 
     while not isinstance(res, (Resolved, Reference)) and len(words_) > 1 and part_words(words_):
         words_ = words_[:-part_words(words_)]
+        left = [w for w in fold(" ".join(words_)) if w not in STOP]
+        if all(re.fullmatch(r"\d+(st|nd|rd|th)", w) or w in _WHERE_ON for w in left):
+            break  # "the 6th floor", "the east wing", "the top floor": no name is left
         shorter = _resolve(" ".join(words_), landmarks)
         if isinstance(shorter, Resolved) or (isinstance(res, NotOnMap) and not isinstance(shorter, NotOnMap)):
             return shorter

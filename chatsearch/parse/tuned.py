@@ -34,8 +34,8 @@ from chatsearch.parse.gguf import ModelNotFound, resolve_gguf
 from chatsearch.parse.resolve import Ambiguous, NotOnMap, Reference, Resolved, names_no_place, resolve
 from chatsearch.parse.spans import spans
 from chatsearch.parse.utterance import (KINDS, RETRACT, SAME, Ambiguity, Fact, Utterance, at_corners, denied_as_said,
-                                       names_target, not_ours_at, number_not_place, place_without_measure,
-                                       said_directions, says_swap, target_of, tidy, with_compass_pairs)
+                                       WITH, names_target, not_ours_at, number_not_place, place_without_measure,
+                                       said_after, said_directions, says_swap, target_of, tidy, with_compass_pairs)
 from chatsearch.vocab import RELATIONS, Observation
 
 #: an observation is held back, not fused, when at the token after its target the runner-up of
@@ -229,13 +229,10 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
             u.retract = False
     if kind_share:
         u.kind_share = {k: round(v, 4) for k, v in kind_share.items()}
-    cut = not_ours_at(text) if kind == "observation" and facts else None
+    cut = not_ours_at(text, ctx.targets) if kind == "observation" and facts else None
     if cut is not None:  # "a dog near 4 but it's not ours": what it saw before that is someone else's
-        low, kept = text.lower(), []
-        for k, f in enumerate(facts):
-            if f.place != SAME and f.relation != SAME and low.find(f.place) > cut \
-                    and isinstance(resolve(f.place, ctx.landmarks), Resolved):
-                kept.append(k)
+        kept = [k for k, f in enumerate(facts) if f.place != SAME and f.relation != SAME
+                and said_after(text, f.place, cut) and isinstance(resolve(f.place, ctx.landmarks), Resolved)]
         facts, doubt = [facts[k] for k in kept], ([doubt[k] for k in kept if k < len(doubt)] if doubt else doubt)
         if not facts:
             kind = u.kind = "other"
@@ -268,8 +265,9 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
     for j, f in enumerate(facts):
         if f.place == SAME:
             lm = SAME
-        elif number_not_place(text, f.place) or re.search(rf"\b(called|named)\s+{re.escape(f.place)}\b",
-                                                          text.lower()):
+        elif number_not_place(text, f.place) or (
+                re.search(rf"\b(called|named)\s+{re.escape(f.place)}\b", text.lower())
+                and not isinstance(resolve(f.place, ctx.landmarks), Resolved)):
             continue  # "10 mins ago", "not 100%", "hes 6"; "a retriever called max": no place
         else:
             res = resolve(f.place, ctx.landmarks)
@@ -296,7 +294,7 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
                     continue
                 other = next((t for t in ctx.targets if t != f.target and names_target(res.phrase, t)), None)
                 if other is not None:  # "the bag is with him": where he is
-                    if not f.negated:
+                    if not f.negated and f.relation in WITH:
                         with_other.append((f.target, other))
                     continue
                 if res.phrase not in u.unknown:
@@ -338,10 +336,10 @@ def build_utterance(text: str, kind: str, facts: list[Fact], ctx: ParseContext, 
         u.observations = tidy(text, u.observations, ctx.targets)
     if kind == "correction" and u.corrections:
         held = set(ctx.before)
-        kept = [g for g in u.corrections if not (g.negated and SAME not in (g.relation, g.place) and Observation(
-            g.target, g.relation, g.place, False) in held)]
-        if any(not g.negated and SAME not in (g.relation, g.place) for g in kept):
-            u.corrections = kept  # "sorry, behind the chapel, not koiton": the fact it replaces is not denied too
+        if any(not g.negated and SAME not in (g.relation, g.place) for g in u.corrections):
+            # "sorry, behind the chapel, not koiton": the fact about koiton is the one replaced, not denied too
+            u.corrections = [Fact(g.target, SAME, g.place, True) if g.negated and SAME not in (g.relation, g.place)
+                             and Observation(g.target, g.relation, g.place, False) in held else g for g in u.corrections]
         only_target = all(g.relation == SAME and g.place == SAME and not g.negated for g in u.corrections)
         if only_target and RETRACT.search(text) and ctx.before \
                 and all(o.target in {g.target for g in u.corrections} for o in ctx.before):

@@ -321,18 +321,34 @@ def apply_correction(previous: list[Observation], corr: list[Fact]) -> list[Obse
 #: a line that says what it saw is not the target: "..., not ours", "not our suspect", "but
 #: it's the wrong one", "ours is black" (but not "ours is behind 6", which is a report)
 _PLACE_WORD = (r"by|near|at|in|on|behind|next|inside|outside|north|south|east|west|across|around|opposite|still|"
-               r"missing|lost|somewhere|probably|maybe|not|over|up|down|round|beside|outside|under|close|there")
-NOT_OURS = re.compile(r"\b(not ours|isn'?t ours|not our \w+|not the one we('re| are)? (want|after|looking for)|"
-                      r"(the )?wrong one|a different one|"
-                      r"(but|and|,)\s*ours (is|was|has) (a |an )?(?!(" + _PLACE_WORD + r")\b)\w+)", re.I)
+               r"missing|lost|somewhere|probably|maybe|not|over|up|down|round|beside|under|close|there|the|this|that")
+_OURS_IS = re.compile(r"(\bbut|\band|,)\s*ours (is|was|has) (a |an )?(?!(" + _PLACE_WORD + r")\b)\w+", re.I)
+_NOT_OURS = re.compile(r"\b(not ours|isn'?t ours|not the one we('re| are)? (want|after|looking for)|"
+                       r"(but|,|-) (it'?s |its |that'?s )?(the )?wrong one|(but|,|-) (it'?s |its )?a different one)", re.I)
+_PEOPLE_WORDS = ("one", "target", "suspect", "guy", "man", "woman", "kid", "child", "boy", "girl")
 
 
-def not_ours_at(text: str) -> int | None:
+def not_ours_at(text: str, targets=()) -> int | None:
     """Where a line starts to say that what it saw is not the target ("a dog near 4 but it's
     not ours", "loitering by kaivopiha, not our suspect", "a bike on postikuja but it's a red
-    one, ours is black"), or None."""
-    m = NOT_OURS.search(text)
-    return m.start() if m else None
+    one, ours is black"), or None. A line about the writer's own ("our dog is behind 6, ours is
+    the black lab") is a report."""
+    low = text.lower()
+    names = {w for t in targets for w in t.split() + list(TARGET_WORDS.get(t.split()[-1], ()))} | set(_PEOPLE_WORDS)
+    cuts = [m.start() for m in _NOT_OURS.finditer(low)]
+    cuts += [m.start() for m in re.finditer(r"\bnot our (\w+)", low) if m.group(1) in names]
+    cuts += [m.start() for m in _OURS_IS.finditer(low)
+             if not re.search(r"\b(our|my) (\w+ )?(" + "|".join(map(re.escape, names)) + r")\b", low[:m.start()])]
+    return min(cuts) if cuts else None
+
+
+def said_after(text: str, place: str, cut: int) -> bool:
+    """Whether the line says ``place`` (a run of its words) anywhere after character ``cut``."""
+    from chatsearch.parse.spans import words
+
+    ws, ps = words(text), place.lower().split()
+    first = len(words(text[:cut]))
+    return any(ws[i:i + len(ps)] == ps for i in range(first, len(ws) - len(ps) + 1))
 
 
 #: units after a number that make it a measure, not a building: "10 mins ago", "20 m", "100%"
@@ -357,7 +373,9 @@ TARGET_WORDS = {"bicycle": ("bike", "bicycle", "cycle"), "child": ("kid", "child
                 "dog": ("dog", "pup", "puppy"), "person": ("man", "woman", "guy", "person", "suspect"),
                 "suitcase": ("suitcase", "case", "luggage"), "laptop": ("laptop", "computer")}
 _PEOPLE = ("person", "child", "man", "woman", "boy", "girl", "kid", "suspect")
-_PRONOUN = re.compile(r"^(him|her|them|his \w+|her \w+|their \w+)$")
+_PRONOUN = re.compile(r"^(him|her|them)$")
+#: relations that say a target is with the other ("the bag is with him", "next to the bike")
+WITH = ("next to", "by", "at", "near")
 
 
 def names_target(phrase: str, target: str) -> bool:
@@ -371,10 +389,13 @@ def names_target(phrase: str, target: str) -> bool:
 
 
 #: a line that says a target is missing says nothing about where it is not
-MISSING = re.compile(r"\b(missing|unaccounted for|still lost)\b", re.I)
+MISSING = re.compile(r"('s|\bis|\bare)? (still )?(missing|unaccounted for|lost)\b", re.I)
+_NEGATION = re.compile(r"\b(not|no|nothing|nowhere|never|none|nobody|isn'?t|aren'?t|wasn'?t|doesn'?t|cannot|can'?t)\b|n't\b",
+                       re.I)
 #: "both" of the two targets (not "both sides")
-BOTH = re.compile(r"\b(both|the two of them)\b"
-                  r"(?!\s+(sides?|ways?|ends?|streets?|buildings?|doors?|entrances?|corners?|of)\b)", re.I)
+BOTH = re.compile(r"\b(both of them|them both|the two of them|(they'?re|they are|theyre|were|are) both|"
+                  r"both (are|were|still|seen|found|now|together|behind|by|near|at|in|inside|next|north|south|east|"
+                  r"west|across|around|outside|on|over|up|down|close|beside|opposite))\b", re.I)
 #: a correction line that takes the line before back
 RETRACT = re.compile(r"\b(scratch|disregard|ignore|forget|different|wrong one|false alarm|never mind|cancel)\b", re.I)
 
@@ -386,8 +407,11 @@ def tidy(text: str, obs: list[Observation], targets) -> list[Observation]:
     still missing"); "both" of two targets gives each the facts written for one."""
     out = [o for o in obs if not (o.relation == "at" and not o.negated and any(
         p.target == o.target and p.landmark == o.landmark and not p.negated and p.relation != "at" for p in obs))]
-    if MISSING.search(text):
-        out = [o for o in out if not (o.negated and any(
+    if not _NEGATION.search(text):  # "bag's still missing": the model's denial is not the line's
+        def missing(t):
+            said = set(t.split()) | set(TARGET_WORDS.get(t.split()[-1], ())) | {"it", "he", "she", "they"}
+            return any(re.search(r"\b" + re.escape(w) + MISSING.pattern, text.lower()) for w in said)
+        out = [o for o in out if not (o.negated and missing(o.target) and any(
             p.target != o.target and p.landmark == o.landmark and not p.negated for p in out))]
     named = {o.target for o in out}
     both = BOTH.search(text)
@@ -419,9 +443,13 @@ def said_directions(text: str, facts: list[Fact], same_place=None) -> list[Fact]
         return facts
     said = set(re.findall(r"[a-z]+", low))
     same_place = same_place or (lambda a, b: a == b)
+    from rapidfuzz.distance import DamerauLevenshtein
 
-    def says(rel):
-        return bool(DIRECTION_WORDS[rel] & said)
+    def says(rel):  # also as typed ("noth", "nrth", "nth", "sth", "wst")
+        base = rel.split()[0]
+        return bool(DIRECTION_WORDS[rel] & said) or any(
+            (len(w) >= 4 and DamerauLevenshtein.distance(w, base) <= 1) or
+            (len(w) == 3 and w[0] == base[0] and w[-1] == base[-1]) for w in said)
 
     return [f for f in facts if not (
         f.relation in DIRECTION_WORDS and not says(f.relation) and any(
