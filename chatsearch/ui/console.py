@@ -877,10 +877,16 @@ class OperatorConsole:
 
     def _after_render(self) -> None:
         self.frames += 1
+        begin, self._begin = getattr(self, "_begin", None), None
+        if begin is not None:  # the first frame (the prompt) is on the screen: now load the models
+            begin()
         self._echoed.set()
         self._emit("frame", self.frames)
 
-    def start_threads(self) -> None:
+    def start_threads(self, after_first_frame: bool = False) -> None:
+        """Say what the console starts with and start the worker (and the grounder's loader);
+        ``after_first_frame``: once the first frame is drawn, so that loading the models does
+        not hold up the prompt."""
         lp = self.loop
         m = self.s.world.map
         self.sink.print(Text(f"chatsearch: you are the security operator on {m.name}; /help lists the commands; "
@@ -895,18 +901,26 @@ class OperatorConsole:
                                  "what you said is grounded again with it", style="cyan"))
         lp.announce()
         self.publish()
-        self.worker = threading.Thread(target=self._work, name="chatsearch-worker", daemon=True)
-        self.worker.start()
-        if self.load_grounder is not None:
-            self.loader = threading.Thread(target=self._load_grounder, name="chatsearch-grounder", daemon=True)
-            self.loader.start()
+
+        def begin():
+            self.worker = threading.Thread(target=self._work, name="chatsearch-worker", daemon=True)
+            self.worker.start()
+            if self.load_grounder is not None:
+                self.loader = threading.Thread(target=self._load_grounder, name="chatsearch-grounder", daemon=True)
+                self.loader.start()
+
+        if after_first_frame:
+            self._begin = begin
+        else:
+            begin()
 
     def run(self) -> None:
         """Show the console until the operator quits."""
         self.build()
-        self.start_threads()
+        self.start_threads(after_first_frame=True)
         try:
             self.app.run()
         finally:
             self.quit(now=True)
-            self.worker.join(timeout=5)
+            if getattr(self, "worker", None) is not None:
+                self.worker.join(timeout=5)
