@@ -334,7 +334,7 @@ def not_ours_at(text: str, targets=()) -> int | None:
     one, ours is black"), or None. A line about the writer's own ("our dog is behind 6, ours is
     the black lab") is a report."""
     low = text.lower()
-    names = {w for t in targets for w in t.split() + list(TARGET_WORDS.get(t.split()[-1], ()))} | set(_PEOPLE_WORDS)
+    names = {w for t in targets for w in target_words(t)} | set(_PEOPLE_WORDS)
     cuts = [m.start() for m in _NOT_OURS.finditer(low)]
     cuts += [m.start() for m in re.finditer(r"\bnot our (\w+)", low) if m.group(1) in names]
     cuts += [m.start() for m in _OURS_IS.finditer(low)
@@ -373,6 +373,12 @@ TARGET_WORDS = {"bicycle": ("bike", "bicycle", "cycle"), "child": ("kid", "child
                 "dog": ("dog", "pup", "puppy"), "person": ("man", "woman", "guy", "person", "suspect"),
                 "suitcase": ("suitcase", "case", "luggage"), "laptop": ("laptop", "computer")}
 _PEOPLE = ("person", "child", "man", "woman", "boy", "girl", "kid", "suspect")
+
+
+def target_words(target: str) -> set[str]:
+    """The words a line may call a target by: its own ("red", "car") and those people use for
+    its kind ("bike" for a bicycle)."""
+    return set(target.split()) | set(TARGET_WORDS.get(target.split()[-1], ()))
 _PRONOUN = re.compile(r"^(him|her|them)$")
 #: relations that say a target is with the other ("the bag is with him", "next to the bike")
 WITH = ("next to", "by", "at", "near")
@@ -384,7 +390,7 @@ def names_target(phrase: str, target: str) -> bool:
     p = " ".join(re.sub(r"^(the|a|an|our|my)\s+", "", phrase.lower()).split())
     if any(w in target for w in _PEOPLE) and _PRONOUN.match(p):
         return True
-    words = TARGET_WORDS.get(target.split()[-1], ()) + (target, target.split()[-1])
+    words = set(TARGET_WORDS.get(target.split()[-1], ())) | {target, target.split()[-1]}
     return p in words or (p.split() or [""])[-1] in words and len(p.split()) <= 2
 
 
@@ -409,14 +415,14 @@ def tidy(text: str, obs: list[Observation], targets) -> list[Observation]:
         p.target == o.target and p.landmark == o.landmark and not p.negated and p.relation != "at" for p in obs))]
     if not _NEGATION.search(text):  # "bag's still missing": the model's denial is not the line's
         def missing(t):
-            said = set(t.split()) | set(TARGET_WORDS.get(t.split()[-1], ())) | {"it", "he", "she", "they"}
+            said = target_words(t) | {"it", "he", "she", "they"}
             return any(re.search(r"\b" + re.escape(w) + MISSING.pattern, text.lower()) for w in said)
         out = [o for o in out if not (o.negated and missing(o.target) and any(
             p.target != o.target and p.landmark == o.landmark and not p.negated for p in out))]
     named = {o.target for o in out}
     both = BOTH.search(text)
     if len(targets) == 2 and len(named) == 1 and both and not set(re.findall(r"[a-z]+", text[both.end():].lower())) & (
-            set(next(iter(named)).split()) | set(TARGET_WORDS.get(next(iter(named)).split()[-1], ()))):
+            target_words(next(iter(named)))):
         # (not "both vans gone from the compound, red one last seen on elm st": that is the red one's)
         other = next(t for t in targets if t not in named)
         out += [Observation(other, o.relation, o.landmark, o.negated) for o in out
