@@ -116,6 +116,25 @@ def test_evaluate_json_and_png(small_data, small_models, tmp_path, capsys, monke
     assert (tmp_path / "nll_histograms.png").stat().st_size > 5000
 
 
+def test_evaluate_adds_trained_files_beside_the_shipped_grounders(small_data, small_models, tmp_path, capsys,
+                                                                   monkeypatch):
+    """--add NAME=FILE scores a trained network and fitted expert parameters under their own
+    names, in the same table and paired tests; a wrong file is one line before any scoring."""
+    monkeypatch.setenv("CHATSEARCH_MODELS", str(tmp_path / "empty"))  # nothing shipped: only the added ones
+    weights, params = small_models / "fplgn.safetensors", small_models / "expert_params.json"
+    assert main(["evaluate", "--json", "--small", "--data-dir", str(small_data), "--views", "1",
+                 "--add", f"mine={weights}", "--add", f"refitted={params}"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"mine", "refitted", "chance"} <= set(out["models"]) and "fplgn" in out["missing"]
+    assert out["views"]["mine"] == 1 and "mine_vs_refitted" in out["tests"]
+    assert out["models"]["refitted"]["mean_nll"] < out["models"]["chance"]["mean_nll"]
+    for spec, msg in [("nofile", "give NAME=FILE"), (f"chance={params}", "is taken"),
+                      (f"x={tmp_path / 'no.json'}", "is not a file"), (f"x={small_data / 'crowd_test.csv'}", "neither")]:
+        assert main(["evaluate", "--small", "--data-dir", str(small_data), "--add", spec]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and msg in err[0]
+
+
 def test_evaluate_views(small_data, small_models, capsys, monkeypatch):
     """--views 1 scores the plain network: a different figure from the default 4 views."""
     monkeypatch.setenv("CHATSEARCH_MODELS", str(small_models))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 from chatsearch.cli._common import RichProgress, build_data, data_args, data_config, grounder_arg
+from chatsearch.errors import ChatsearchError
 
 
 def _data(args) -> int:
@@ -37,6 +38,7 @@ def _evaluate(args) -> int:
     crowd_file = args.crowd or build_data(args).crowd_test
     crowd = load_crowd_csv(crowd_file)
     models, missing = available_grounders(args.views)
+    models.update(_added_models(args.add, args.views))
     with RichProgress() as prog:
         # the models done, then a bar per model (judgements scored), all drawn from the start
         prog("evaluate", 0, len(models))
@@ -97,6 +99,36 @@ def _evaluate(args) -> int:
     return 0
 
 
+def _added_models(specs: list[str] | None, views: int | None) -> dict:
+    """``--add NAME=FILE``: trained weights (FP-LGN / C-LGN ``.safetensors``, the arch read from
+    the file) or fitted expert parameters (``.json``) scored beside the shipped grounders; every
+    file is checked before any scoring."""
+    from pathlib import Path
+
+    from chatsearch.ground.expert import ExpertGrounder
+    from chatsearch.ground.fplgn import DEFAULT_VIEWS, LGNGrounder, load_weights
+
+    out = {}
+    for spec in specs or []:
+        name, sep, file = spec.partition("=")
+        if not sep or not name.strip() or not file.strip():
+            raise ChatsearchError(f"--add {spec!r}: give NAME=FILE, e.g. --add 'expert refitted=runs/b/expert_params.json'")
+        name, path = name.strip(), Path(file.strip())
+        if name in out or name in ("fplgn", "expert", "clgn", "fplgn_stage3only", "chance"):
+            raise ChatsearchError(f"--add {spec!r}: the name {name!r} is taken; choose another")
+        if not path.is_file():
+            raise ChatsearchError(f"--add {spec!r}: {path} is not a file")
+        if path.suffix == ".json":
+            out[name] = ExpertGrounder.load(path)
+        elif path.suffix == ".safetensors":
+            net, meta = load_weights(path)
+            out[name] = LGNGrounder(net, meta, views=views or DEFAULT_VIEWS)
+        else:
+            raise ChatsearchError(f"--add {spec!r}: {path} is neither weights (.safetensors) nor expert "
+                                  "parameters (.json)")
+    return out
+
+
 def _ground(args) -> int:
     from rich.console import Console
 
@@ -152,5 +184,8 @@ def add(sub) -> None:
                    help="also score the simulator's own mean semantics (the floor on simulated data)")
     e.add_argument("--views", type=int, choices=[1, 2, 4, 8], default=None,
                    help="dihedral views the learned grounders average (default: 4)")
+    e.add_argument("--add", action="append", default=None, metavar="NAME=FILE",
+                   help="also score these trained weights (.safetensors) or fitted expert parameters (.json) "
+                        "under NAME; repeatable, e.g. --add 'fplgn fine-tuned=runs/b/fplgn.safetensors'")
     data_args(e)
     e.set_defaults(func=_evaluate)
