@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from chatsearch.cli import main
@@ -122,12 +123,30 @@ def test_evaluate_adds_trained_files_beside_the_shipped_grounders(small_data, sm
     names, in the same table and paired tests; a wrong file is one line before any scoring."""
     monkeypatch.setenv("CHATSEARCH_MODELS", str(tmp_path / "empty"))  # nothing shipped: only the added ones
     weights, params = small_models / "fplgn.safetensors", small_models / "expert_params.json"
-    assert main(["evaluate", "--json", "--small", "--data-dir", str(small_data), "--views", "1",
-                 "--add", f"mine={weights}", "--add", f"refitted={params}"]) == 0
+    npz = tmp_path / "nll.npz"
+    assert main(["evaluate", "--json", "--small", "--data-dir", str(small_data), "--views", "1", "--reference",
+                 "--add", f"mine={weights}", "--add", f"refitted={params}", "--nll", str(npz)]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"mine", "refitted", "chance"} <= set(out["models"]) and "fplgn" in out["missing"]
     assert out["views"]["mine"] == 1 and "mine_vs_refitted" in out["tests"]
     assert out["models"]["refitted"]["mean_nll"] < out["models"]["chance"]["mean_nll"]
+    z = np.load(npz)  # --nll: every judgement's NLL per model and the floor's, with the judgement
+    assert len(z["nll/mine"]) == out["n"] == len(z["relation"]) and z["nll/refitted"].mean() == pytest.approx(
+        out["models"]["refitted"]["mean_nll"])
+    ref = [k for k in z.files if k.startswith("reference/")]
+    assert len(ref) == 1 and z[ref[0]].mean() < z["nll/chance"].mean()
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "scripts" / "gap_closed.py"
+    run = subprocess.run([sys.executable, str(script), str(npz), "--model", "refitted", "--base", "chance",
+                          "--versus", "mine", "--boot", "50"], capture_output=True, text=True)
+    assert run.returncode == 0 and "share of the gap closed" in run.stdout and "refitted against mine" in run.stdout
+    closed = float(run.stdout.split("share of the gap closed: ")[1].split("%")[0]) / 100
+    f = z[ref[0]].mean()
+    assert closed == pytest.approx((z["nll/chance"].mean() - z["nll/refitted"].mean()) / (z["nll/chance"].mean() - f),
+                                   abs=1e-3)
     for spec, msg in [("nofile", "give NAME=FILE"), (f"chance={params}", "is taken"),
                       (f"x={tmp_path / 'no.json'}", "is not a file"), (f"x={small_data / 'crowd_test.csv'}", "neither")]:
         assert main(["evaluate", "--small", "--data-dir", str(small_data), "--add", spec]) == 2

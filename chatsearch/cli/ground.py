@@ -62,6 +62,8 @@ def _evaluate(args) -> int:
     summary["views"] = {k: len(g.views) for k, g in models.items() if hasattr(g, "views")}
     if ref is not None:
         summary["reference"] = ref.summary()["models"]
+    if args.nll:
+        summary["nll_file"] = str(_write_nll(Path(args.nll), crowd, ev, ref))
     if args.png:
         from chatsearch.ui.figures import nll_histograms_png
 
@@ -97,6 +99,25 @@ def _evaluate(args) -> int:
     if args.png:
         con.print(f"histograms: {summary['png']}")
     return 0
+
+
+def _write_nll(path, crowd, ev, ref=None):
+    """``--nll FILE.npz``: every model's per-judgement NLL (``nll/<name>``; the simulator's own
+    semantics as ``reference/<name>``) with the judgement's region, landmark, relation, x, y and
+    label, for tests of one's own (``scripts/gap_closed.py``)."""
+    import numpy as np
+
+    arrays = {f"nll/{k}": v for k, v in ev.nll.items()}
+    arrays.update({f"reference/{k}": v for k, v in (ref.nll if ref else {}).items()})
+    arrays.update(region=crowd.region.astype(str), landmark=crowd.landmark.astype(str),
+                  relation=crowd.relation.astype(str), x=crowd.x, y=crowd.y, label=crowd.label)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("wb") as f:
+            np.savez_compressed(f, **arrays)
+    except OSError as e:
+        raise ChatsearchError(f"--nll {path}: cannot write it ({e.strerror}); give a writable path") from None
+    return path
 
 
 def _added_models(specs: list[str] | None, views: int | None) -> dict:
@@ -184,6 +205,8 @@ def add(sub) -> None:
                    help="also score the simulator's own mean semantics (the floor on simulated data)")
     e.add_argument("--views", type=int, choices=[1, 2, 4, 8], default=None,
                    help="dihedral views the learned grounders average (default: 4)")
+    e.add_argument("--nll", default=None, metavar="FILE.npz",
+                   help="also write every judgement's NLL per model (and the reference's) to this file")
     e.add_argument("--add", action="append", default=None, metavar="NAME=FILE",
                    help="also score these trained weights (.safetensors) or fitted expert parameters (.json) "
                         "under NAME; repeatable, e.g. --add 'fplgn fine-tuned=runs/b/fplgn.safetensors'")
