@@ -36,6 +36,9 @@ def main(argv=None) -> int:
     ap.add_argument("--versus", default=None)
     ap.add_argument("--share", type=float, default=0.5)
     ap.add_argument("--boot", type=int, default=2000)
+    ap.add_argument("--per-relation", action="store_true",
+                    help="also a markdown table per relation: mean NLL of each model named, the share closed, "
+                         "and the per-location p of model against base (and --versus)")
     a = ap.parse_args(argv)
     z = np.load(a.npz)
     names = [k[4:] for k in z.files if k.startswith("nll/")]
@@ -75,7 +78,29 @@ def main(argv=None) -> int:
         tj = stats.ttest_rel(m, v)
         print(f"{a.model} against {a.versus}: {m.mean() - v.mean():+.4f} nats; paired p = {tj.pvalue:.2g} per "
               f"judgement, {tv.pvalue:.2g} per location")
+    if a.per_relation:
+        per_relation_table(z, keys, a, f)
     return 0
+
+
+def per_relation_table(z, keys: np.ndarray, a, floor: np.ndarray) -> None:
+    cols = [c for c in (a.model, a.base, a.versus) if c]
+    head = ["relation", "n"] + cols + ["floor", "share closed", f"p vs {a.base}"] + ([f"p vs {a.versus}"] if a.versus else [])
+    print("\n| " + " | ".join(head) + " |\n|" + "---|" * len(head))
+    rels = list(dict.fromkeys(z["relation"].tolist()))
+    for r in rels:
+        sel = z["relation"] == r
+        v = {c: z[f"nll/{c}"][sel] for c in cols}
+        locs = per_location(keys[sel], *(v[c] for c in cols))
+        loc = dict(zip(cols, locs))
+        f = floor[sel].mean()
+        gap = v[a.base].mean() - f
+        share = f"{(v[a.base].mean() - v[a.model].mean()) / gap:.0%}" if gap >= 0.01 else f"(gap {gap:.3f})"
+        row = [r, str(int(sel.sum()))] + [f"{v[c].mean():.3f}" for c in cols] + [f"{f:.3f}", share]
+        row.append(f"{stats.ttest_rel(loc[a.model], loc[a.base]).pvalue:.1g}")
+        if a.versus:
+            row.append(f"{stats.ttest_rel(loc[a.model], loc[a.versus]).pvalue:.1g}")
+        print("| " + " | ".join(row) + " |")
 
 
 if __name__ == "__main__":
