@@ -34,6 +34,7 @@ SETS = {
     "external-m": "parse_external_m.jsonl",
     "external-n": "parse_external_n.jsonl",
     "external-o": "parse_external_o.jsonl",
+    "external-p": "parse_external_p.jsonl",
     "external-dev": "parse_external_dev.jsonl",
     "dev": "parse_dev.jsonl",
     "dev2": "parse_dev2.jsonl",
