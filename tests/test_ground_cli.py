@@ -120,38 +120,91 @@ def test_evaluate_json_and_png(small_data, small_models, tmp_path, capsys, monke
 def test_evaluate_adds_trained_files_beside_the_shipped_grounders(small_data, small_models, tmp_path, capsys,
                                                                    monkeypatch):
     """--add NAME=FILE scores a trained network and fitted expert parameters under their own
-    names, in the same table and paired tests; a wrong file is one line before any scoring."""
+    names, in the same table and paired tests; --nll writes every judgement's NLL with its
+    location; a wrong spec or path is one line before any scoring."""
     monkeypatch.setenv("CHATSEARCH_MODELS", str(tmp_path / "empty"))  # nothing shipped: only the added ones
     weights, params = small_models / "fplgn.safetensors", small_models / "expert_params.json"
-    npz = tmp_path / "nll.npz"
+    npz = tmp_path / "out" / "nll.npz"
     assert main(["evaluate", "--json", "--small", "--data-dir", str(small_data), "--views", "1", "--reference",
                  "--add", f"mine={weights}", "--add", f"refitted={params}", "--nll", str(npz)]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"mine", "refitted", "chance"} <= set(out["models"]) and "fplgn" in out["missing"]
     assert out["views"]["mine"] == 1 and "mine_vs_refitted" in out["tests"]
+    assert out["added"] == {"mine": str(weights), "refitted": str(params)}
     assert out["models"]["refitted"]["mean_nll"] < out["models"]["chance"]["mean_nll"]
-    z = np.load(npz)  # --nll: every judgement's NLL per model and the floor's, with the judgement
-    assert len(z["nll/mine"]) == out["n"] == len(z["relation"]) and z["nll/refitted"].mean() == pytest.approx(
-        out["models"]["refitted"]["mean_nll"])
+    z = np.load(npz)
+    assert len(z["nll/mine"]) == out["n"] == len(z["relation"]) == len(z["location"])
+    assert z["nll/refitted"].mean() == pytest.approx(out["models"]["refitted"]["mean_nll"])
     ref = [k for k in z.files if k.startswith("reference/")]
     assert len(ref) == 1 and z[ref[0]].mean() < z["nll/chance"].mean()
+    per_loc = np.bincount(z["location"])  # a location: the workers who judged one point, landmark, relation
+    assert per_loc.min() == per_loc.max() > 1
+    for i in np.unique(z["location"])[:20]:
+        sel = z["location"] == i
+        assert len({(r, l, rel, round(float(x), 2), round(float(y), 2)) for r, l, rel, x, y in
+                    zip(z["region"][sel], z["landmark"][sel], z["relation"][sel], z["x"][sel], z["y"][sel])}) == 1
+    for spec, msg in [("nofile", "give NAME=FILE"), (f"chance={params}", "is taken"),
+                      (f"a_vs_b={params}", "is taken"), (f"x={tmp_path / 'no.json'}", "is not a file"),
+                      (f"x={small_data / 'crowd_test.csv'}", "neither weights")]:
+        assert main(["evaluate", "--small", "--data-dir", str(small_data), "--add", spec]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and msg in err[0] and spec in err[0]
+    bad = tmp_path / "bad.json"
+    bad.write_bytes(b"\xff\xfe not json")
+    assert main(["evaluate", "--small", "--data-dir", str(small_data), "--add", f"x={bad}"]) == 2
+    assert "corrupt expert parameters" in capsys.readouterr().err
+    assert main(["evaluate", "--small", "--data-dir", str(small_data), "--nll", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert main(["evaluate", "--crowd", str(small_data / "crowd_test.csv"), "--reference"]) == 2
+    assert "--reference" in capsys.readouterr().err
+
+
+def _gap_closed(*args):
     import subprocess
     import sys
     from pathlib import Path
 
     script = Path(__file__).parents[1] / "scripts" / "gap_closed.py"
-    run = subprocess.run([sys.executable, str(script), str(npz), "--model", "refitted", "--base", "chance",
-                          "--versus", "mine", "--boot", "50"], capture_output=True, text=True)
-    assert run.returncode == 0 and "share of the gap closed" in run.stdout and "refitted against mine" in run.stdout
-    closed = float(run.stdout.split("share of the gap closed: ")[1].split("%")[0]) / 100
-    f = z[ref[0]].mean()
-    assert closed == pytest.approx((z["nll/chance"].mean() - z["nll/refitted"].mean()) / (z["nll/chance"].mean() - f),
-                                   abs=1e-3)
-    for spec, msg in [("nofile", "give NAME=FILE"), (f"chance={params}", "is taken"),
-                      (f"x={tmp_path / 'no.json'}", "is not a file"), (f"x={small_data / 'crowd_test.csv'}", "neither")]:
-        assert main(["evaluate", "--small", "--data-dir", str(small_data), "--add", spec]) == 2
-        err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and msg in err[0]
+    return subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True, text=True)
+
+
+def test_gap_closed_reads_the_per_judgement_nll(tmp_path):
+    """scripts/gap_closed.py on a file made to have known answers: the base 0.4, the floor 0.2,
+    the model 0.3 (half the gap closed), then 0.25 (three quarters)."""
+    rng = np.random.default_rng(0)
+    n_loc, workers = 400, 3
+    loc = np.repeat(np.arange(n_loc), workers)
+    noise, other_noise = np.tile([-0.05, 0.0, 0.05], n_loc), np.tile([0.05, -0.05, 0.0], n_loc)  # means 0
+    common = dict(region=np.array(["r"] * len(loc)), landmark=np.array([f"b{i % 8}" for i in loc]),
+                  relation=np.array(["near" if i % 2 else "behind" for i in loc]), location=loc)
+    f = tmp_path / "half.npz"
+    np.savez(f, **{"nll/base": 0.4 + noise, "nll/model": 0.3 + other_noise, "nll/other": 0.35 + noise,
+                   "reference/oracle": 0.2 + noise}, **common)
+    run = _gap_closed(f, "--model", "model", "--base", "base", "--versus", "other", "--boot", "50", "--per-relation")
+    assert run.returncode == 0, run.stderr
+    assert "share of the gap closed: 50.0%" in run.stdout and "model against other: -0.0500 nats" in run.stdout
+    assert "| near | 600 | 0.300 | 0.400 | 0.350 | 0.200 | 50% |" in run.stdout
+    p_half = float(run.stdout.split("per location, ")[0].rsplit("p = ", 1)[1].split(" per judgement")[0])
+    g = tmp_path / "more.npz"
+    np.savez(g, **{"nll/base": 0.4 + noise, "nll/model": 0.25 + rng.normal(0, 0.05, len(loc)),
+                   "nll/under": 0.1 + noise, "reference/oracle": 0.2 + noise}, **common)
+    run = _gap_closed(g, "--model", "model", "--base", "base", "--boot", "50")
+    assert run.returncode == 0 and "share of the gap closed: 7" in run.stdout
+    p_more = float(run.stdout.split("one-sided p = ")[1].split(" per judgement")[0])
+    assert p_more < 1e-10 < p_half  # exactly half closed is not "more than half"
+    for args, msg in [(("--model", "nope", "--base", "base"), "no model 'nope'"),
+                      (("--model", "model", "--base", "under"), "not above the floor"),
+                      (("--model", "model", "--base", "base", "--share", "2"), "--share 2"),
+                      (("--model", "model", "--base", "base", "--versus", "model"), "--versus names")]:
+        run = _gap_closed(g, *args)
+        assert run.returncode == 2 and msg in run.stderr and "Traceback" not in run.stderr
+        assert len(run.stderr.strip().splitlines()) == 1
+    np.savez(tmp_path / "noref.npz", **{"nll/base": noise, "nll/model": noise}, **common)
+    run = _gap_closed(tmp_path / "noref.npz", "--model", "model", "--base", "base")
+    assert run.returncode == 2 and "no reference" in run.stderr
+    (tmp_path / "junk.npz").write_text("junk")
+    run = _gap_closed(tmp_path / "junk.npz", "--model", "model", "--base", "base")
+    assert run.returncode == 2 and "not readable" in run.stderr and "Traceback" not in run.stderr
 
 
 def test_evaluate_views(small_data, small_models, capsys, monkeypatch):

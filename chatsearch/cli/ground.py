@@ -33,12 +33,21 @@ def _evaluate(args) -> int:
     from pathlib import Path
 
     from chatsearch.lab.data import load_crowd_csv
-    from chatsearch.lab.evaluate import available_grounders, evaluate
+    from chatsearch import registry
+    from chatsearch.lab.evaluate import available_grounders, check_nll_path, evaluate, load_added, write_nll
 
+    if args.reference and args.crowd:
+        raise ChatsearchError("--reference scores a simulated crowd's own semantics; it has none for --crowd FILE "
+                              "(leave one of them out)")
+    nll_out = check_nll_path(args.nll) if args.nll else None  # every file checked before any long work
+    added = load_added(args.add or [], taken=set(registry.names("grounder")), views=args.views)
     crowd_file = args.crowd or build_data(args).crowd_test
     crowd = load_crowd_csv(crowd_file)
     models, missing = available_grounders(args.views)
-    models.update(_added_models(args.add, args.views))
+    clash = set(added) & (set(models) | set(missing))
+    if clash:
+        raise ChatsearchError(f"--add: the name {sorted(clash)[0]!r} is a shipped grounder's; choose another")
+    models.update({name: g for name, (g, _) in added.items()})  # (a plug-in can add names the registry lacks)
     with RichProgress() as prog:
         # the models done, then a bar per model (judgements scored), all drawn from the start
         prog("evaluate", 0, len(models))
@@ -60,10 +69,12 @@ def _evaluate(args) -> int:
     summary["crowd"] = (str(crowd_file) if args.crowd else
                         f"simulated crowd{' B' if data_config(args).crowd_model == 'b' else ''}, 14 held-out regions")
     summary["views"] = {k: len(g.views) for k, g in models.items() if hasattr(g, "views")}
+    if added:
+        summary["added"] = {name: str(path) for name, (_, path) in added.items()}
     if ref is not None:
         summary["reference"] = ref.summary()["models"]
-    if args.nll:
-        summary["nll_file"] = str(_write_nll(Path(args.nll), crowd, ev, ref))
+    if nll_out:
+        summary["nll_file"] = str(write_nll(nll_out, crowd, ev, ref))
     if args.png:
         from chatsearch.ui.figures import nll_histograms_png
 
@@ -98,56 +109,9 @@ def _evaluate(args) -> int:
     con.print(tt)
     if args.png:
         con.print(f"histograms: {summary['png']}")
+    if nll_out:
+        con.print(f"per-judgement NLL: {summary['nll_file']}")
     return 0
-
-
-def _write_nll(path, crowd, ev, ref=None):
-    """``--nll FILE.npz``: every model's per-judgement NLL (``nll/<name>``; the simulator's own
-    semantics as ``reference/<name>``) with the judgement's region, landmark, relation, x, y and
-    label, for tests of one's own (``scripts/gap_closed.py``)."""
-    import numpy as np
-
-    arrays = {f"nll/{k}": v for k, v in ev.nll.items()}
-    arrays.update({f"reference/{k}": v for k, v in (ref.nll if ref else {}).items()})
-    arrays.update(region=crowd.region.astype(str), landmark=crowd.landmark.astype(str),
-                  relation=crowd.relation.astype(str), x=crowd.x, y=crowd.y, label=crowd.label)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("wb") as f:
-            np.savez_compressed(f, **arrays)
-    except OSError as e:
-        raise ChatsearchError(f"--nll {path}: cannot write it ({e.strerror}); give a writable path") from None
-    return path
-
-
-def _added_models(specs: list[str] | None, views: int | None) -> dict:
-    """``--add NAME=FILE``: trained weights (FP-LGN / C-LGN ``.safetensors``, the arch read from
-    the file) or fitted expert parameters (``.json``) scored beside the shipped grounders; every
-    file is checked before any scoring."""
-    from pathlib import Path
-
-    from chatsearch.ground.expert import ExpertGrounder
-    from chatsearch.ground.fplgn import DEFAULT_VIEWS, LGNGrounder, load_weights
-
-    out = {}
-    for spec in specs or []:
-        name, sep, file = spec.partition("=")
-        if not sep or not name.strip() or not file.strip():
-            raise ChatsearchError(f"--add {spec!r}: give NAME=FILE, e.g. --add 'expert refitted=runs/b/expert_params.json'")
-        name, path = name.strip(), Path(file.strip())
-        if name in out or name in ("fplgn", "expert", "clgn", "fplgn_stage3only", "chance"):
-            raise ChatsearchError(f"--add {spec!r}: the name {name!r} is taken; choose another")
-        if not path.is_file():
-            raise ChatsearchError(f"--add {spec!r}: {path} is not a file")
-        if path.suffix == ".json":
-            out[name] = ExpertGrounder.load(path)
-        elif path.suffix == ".safetensors":
-            net, meta = load_weights(path)
-            out[name] = LGNGrounder(net, meta, views=views or DEFAULT_VIEWS)
-        else:
-            raise ChatsearchError(f"--add {spec!r}: {path} is neither weights (.safetensors) nor expert "
-                                  "parameters (.json)")
-    return out
 
 
 def _ground(args) -> int:

@@ -85,7 +85,7 @@ class ExpertGrounder:
         except FileNotFoundError:
             raise ChatsearchError(f"{path}: no fitted expert parameters; make them with "
                                   "`chatsearch train --arch expert`") from None
-        except (json.JSONDecodeError, KeyError, TypeError) as e:
+        except (ValueError, KeyError, TypeError) as e:  # ValueError: JSONDecodeError, UnicodeDecodeError
             raise ChatsearchError(f"{path}: corrupt expert parameters ({e!r}); regenerate with "
                                   "`chatsearch train --arch expert`") from None
         return cls(params, source=str(data.get("source", path.name)))

@@ -9,6 +9,7 @@ paired t-test and a Wilcoxon signed-rank test.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from itertools import combinations
 from typing import Callable, Iterable
 
@@ -124,3 +125,91 @@ def available_grounders(views: int | None = None) -> tuple[dict[str, Grounder], 
         found[name] = g
     found["chance"] = ChanceGrounder(seed=0)
     return found, missing
+
+
+#: the names ``--add`` may not use: they would make the paired tests' keys ambiguous
+_NAME_SEPARATOR = "_vs_"
+
+
+def load_added(specs: list[str], taken: set[str], views: int | None = None) -> dict[str, tuple[Grounder, Path]]:
+    """``evaluate --add NAME=FILE``: name -> (grounder, file) for trained weights (FP-LGN or C-LGN
+    ``.safetensors``, the architecture read from the file) or fitted expert parameters
+    (``.json``), each file loaded (so checked) at once; a bad spec or file raises
+    ``ChatsearchError`` naming it."""
+    from chatsearch.errors import ChatsearchError
+    from chatsearch.ground.expert import ExpertGrounder
+
+    out: dict[str, tuple[Grounder, Path]] = {}
+    for spec in specs:
+        name, sep, file = spec.partition("=")
+        name, path = name.strip(), Path(file.strip())
+        if not sep or not name or not file.strip():
+            raise ChatsearchError(f"--add {spec!r}: give NAME=FILE, e.g. --add 'expert refitted=runs/b/expert_params.json'")
+        if name in out or name in taken or _NAME_SEPARATOR in name:
+            raise ChatsearchError(f"--add {spec!r}: the name {name!r} is taken or contains {_NAME_SEPARATOR!r}; "
+                                  "choose another")
+        if not path.is_file():
+            raise ChatsearchError(f"--add {spec!r}: {path} is not a file")
+        kind = path.suffix.lower()
+        try:
+            if kind == ".json":
+                out[name] = ExpertGrounder.load(path), path
+            elif kind == ".safetensors":
+                from chatsearch.ground.fplgn import DEFAULT_VIEWS, LGNGrounder, load_weights
+
+                net, meta = load_weights(path)
+                out[name] = LGNGrounder(net, meta, views=views or DEFAULT_VIEWS), path
+            else:
+                raise ChatsearchError(f"{path} is neither weights (.safetensors) nor expert parameters (.json)")
+        except ChatsearchError as e:
+            msg = str(e).split("; regenerate")[0]  # the loaders' advice is about the shipped files
+            raise ChatsearchError(f"--add {spec!r}: {msg}") from None
+    return out
+
+
+def check_nll_path(path: str) -> Path:
+    """``evaluate --nll FILE``: the path, its folder made and checked writable before any scoring."""
+    import os
+
+    from chatsearch.errors import ChatsearchError
+
+    p = Path(path)
+    if p.is_dir():
+        raise ChatsearchError(f"--nll {p}: is a folder; give a file name, e.g. {p / 'nll.npz'}")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ChatsearchError(f"--nll {p}: cannot make its folder ({e.strerror or e}); give a writable path") from None
+    if not os.access(p.parent, os.W_OK):
+        raise ChatsearchError(f"--nll {p}: its folder is not writable; give a writable path")
+    return p
+
+
+def location_ids(crowd: CrowdData) -> np.ndarray:
+    """An id per judgement, shared by the judgements of one point about one landmark and
+    relation (the workers who judged it), in a stable order."""
+    x = np.char.mod("%.2f", np.round(crowd.x.astype(float), 2) + 0.0)  # + 0.0: no "-0.00"
+    y = np.char.mod("%.2f", np.round(crowd.y.astype(float), 2) + 0.0)
+    sep = "\x1f"
+    key = crowd.region.astype(str)
+    for col in (crowd.landmark.astype(str), crowd.relation.astype(str), x, y):
+        key = np.char.add(np.char.add(key, sep), col)
+    return np.unique(key, return_inverse=True)[1].reshape(-1)
+
+
+def write_nll(path: Path, crowd: CrowdData, ev: Evaluation, ref: Evaluation | None = None) -> Path:
+    """Every model's per-judgement NLL (``nll/<name>``; a simulator's own semantics as
+    ``reference/<name>``) with each judgement's region, landmark, relation, x, y, worker, label
+    and ``location`` (``location_ids``), as one ``.npz`` written whole or not at all."""
+    import os
+
+    arrays = {f"nll/{k}": v for k, v in ev.nll.items()}
+    arrays.update({f"reference/{k}": v for k, v in (ref.nll if ref else {}).items()})
+    arrays.update(region=crowd.region.astype(str), landmark=crowd.landmark.astype(str),
+                  relation=crowd.relation.astype(str), x=crowd.x, y=crowd.y, worker=crowd.worker.astype(str),
+                  label=crowd.label, location=location_ids(crowd))
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("wb") as f:
+        np.savez_compressed(f, **arrays)
+    os.replace(tmp, path)
+    return path
