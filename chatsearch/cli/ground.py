@@ -32,8 +32,8 @@ def _data(args) -> int:
 def _evaluate(args) -> int:
     from pathlib import Path
 
-    from chatsearch.lab.data import load_crowd_csv
     from chatsearch import registry
+    from chatsearch.lab.data import load_crowd_csv
     from chatsearch.lab.evaluate import available_grounders, check_nll_path, evaluate, load_added, write_nll
 
     if args.reference and args.crowd:

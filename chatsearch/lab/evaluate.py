@@ -9,8 +9,8 @@ paired t-test and a Wilcoxon signed-rank test.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from itertools import combinations
+from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
