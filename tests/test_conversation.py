@@ -62,6 +62,18 @@ def session(parts, log=None, seed=SEED, ask="auto"):
     return s
 
 
+def ask_relation(s):
+    """The robot's first question is "Does any camera show the bag?"; answered "not sure" (which
+    fuses nothing), the next one is a question about a building."""
+    q = s.maybe_ask()
+    assert q is not None and q.kind == "cameras" and q.text == "Does any camera show the bag?"
+    res = s.say("not sure")
+    assert res.reply == "unsure" and not res.fused and not s.sentences
+    q = s.maybe_ask()
+    assert q is not None and q.kind == "relation"
+    return q
+
+
 # -- answers ------------------------------------------------------------------------------
 @pytest.mark.parametrize("which", ["rules", pytest.param("llm", marks=pytest.mark.llm)])
 def test_every_question_kind_is_answered_and_nothing_is_fused(which, request):
@@ -134,8 +146,8 @@ def test_a_leading_yes_or_no_keeps_the_rest_and_sentences_are_no_short_reply():
 def test_a_question_answered_no_fuses_the_negated_observation(rules, tmp_path):
     log = SessionLog(tmp_path / "q.jsonl")
     s = session(rules, log=log)
-    q = s.maybe_ask()
-    assert q is not None and q.text == f"Is the bag {q.observation.relation} {q.observation.landmark}?"
+    q = ask_relation(s)
+    assert q.text == f"Is the bag {q.observation.relation} {q.observation.landmark}?"
     assert s.maybe_ask() is None  # at most one open question
     res = s.say("no")
     neg = Observation("bag", q.observation.relation, q.observation.landmark, negated=True)
@@ -147,13 +159,14 @@ def test_a_question_answered_no_fuses_the_negated_observation(rules, tmp_path):
     assert s.open_question is None and s.sentences[-1].reply
     log.close()
     recs = [json.loads(x) for x in (tmp_path / "q.jsonl").read_text().splitlines()]
-    assert [r["type"] for r in recs] == ["session", "question", "reply"]
-    assert recs[2]["reply"] == "no" and recs[2]["fused"] and recs[2]["observations"] == [neg.to_dict()]
+    assert [r["type"] for r in recs] == ["session", "question", "reply", "question", "reply"]
+    assert recs[2]["reply"] == "unsure" and not recs[2]["fused"] and recs[1]["question"]["kind"] == "cameras"
+    assert recs[4]["reply"] == "no" and recs[4]["fused"] and recs[4]["observations"] == [neg.to_dict()]
 
 
 def test_yes_fuses_the_question_and_never_repeats_it(rules):
     s = session(rules)
-    q = s.maybe_ask()
+    q = ask_relation(s)
     res = s.say("yes")
     assert res.fused and res.observations == [q.observation]
     q2 = s.maybe_ask()
@@ -162,7 +175,7 @@ def test_yes_fuses_the_question_and_never_repeats_it(rules):
 
 def test_not_sure_fuses_no_camera_view_once(rules):
     s = session(rules)
-    s.maybe_ask()
+    ask_relation(s)
     seen = unseen_likelihood(s.world.camera_views, s.world.grid.shape) == 0
     before = float(s.belief.posterior[seen].sum())
     res = s.say("not sure")
@@ -172,6 +185,35 @@ def test_not_sure_fuses_no_camera_view_once(rules):
     p = s.belief.posterior.copy()
     again = s.say("I can't tell")
     assert again.reply == "unsure" and not again.fused and np.array_equal(p, s.belief.posterior)
+
+
+def test_the_cameras_question_is_asked_first_and_fuses_what_the_cameras_show(rules, tmp_path):
+    from chatsearch.agent.questions import Question, seen_likelihood
+
+    log = SessionLog(tmp_path / "c.jsonl")
+    s = session(rules, log=log)
+    seen = seen_likelihood(s.world.camera_views, s.world.grid.shape) > 0
+    q = s.maybe_ask()
+    assert q.kind == "cameras" and q.observation is None and Question.from_dict(q.to_dict()) == q
+    before = float(s.belief.posterior[~seen & s.world.reachable].sum())
+    res = s.say("yep")
+    assert res.reply == "yes" and res.fused and res.seen and not res.unseen and res.observations == []
+    assert float(s.belief.posterior[~seen & s.world.reachable].sum()) < before / 5
+    q2 = s.maybe_ask(force=True)
+    assert q2.kind == "relation"  # never asked twice
+    p = s.belief.posterior.copy()
+    res = s.say("not sure")  # the cameras' answer is known: a "not sure" now fuses nothing
+    assert res.reply == "unsure" and not res.fused and np.array_equal(p, s.belief.posterior)
+    assert "the bag is in a camera's view" in s.say("what did I tell you?").answer
+    log.close()
+    again = SearchSession.resume(tmp_path / "c.jsonl", *rules)
+    assert np.allclose(again.belief.posterior, s.belief.posterior) and again.asked == s.asked
+    other = session(rules)
+    other.maybe_ask()
+    before = float(other.belief.posterior[seen].sum())
+    res = other.say("no")
+    assert res.reply == "no" and res.fused and res.unseen and not res.seen and res.observations == []
+    assert float(other.belief.posterior[seen].sum()) < before / 5
 
 
 def test_an_ignored_question_lapses_and_a_sentence_answers_it(rules):
@@ -270,6 +312,7 @@ def test_eig_equals_the_expected_entropy_drop_computed_directly(world, expert):
 
 def test_without_cameras_no_answer_can_help_and_the_robot_does_not_ask(world, expert):
     ch = QuestionChooser(world.map, world.grid, world.reachable, expert, camera_views=[])
+    assert ch.camera_gain(Belief(world.reachable).posterior) is None  # no cameras: no cameras question
     ch.unseen_fused = True
     assert ch.choose(Belief(world.reachable).posterior) is None
     keys, gains = ch.scores(Belief(world.reachable).posterior)
@@ -303,6 +346,7 @@ def test_the_simulated_operator_answers_from_the_cameras(world):
             assert answers[o] == ("yes" if p > 0.5 else "no")
     blind = World(random_scenario(DEFAULT_MAP, SEED, n_cameras=0))
     assert op.answer(blind, Observation("bag", "near", "building 3")) == "unsure"
+    assert op.answer(world, None) == "yes" and op.answer(blind, None) == "no"  # the cameras question
     for kind, texts in SHORT_REPLIES.items():
         for t in texts:
             assert short_reply(t) == (kind, ""), t
@@ -323,7 +367,10 @@ def test_human_robot_ask_mode_logs_its_dialogue(tmp_path):
         d = r["human-robot-ask"]
         assert d["questions"] == len(d["dialogue"]) and sum(d["replies"].values()) == d["questions"]
         for turn in d["dialogue"]:
-            assert turn["question"].startswith("Is the bag ") and turn["answered"] >= turn["step"] + 3
+            assert turn["question"].startswith("Is the bag ") or turn["question"] == "Does any camera show the bag?"
+            assert turn["answered"] >= turn["step"] + 3
+        assert d["dialogue"][0]["question"] == "Does any camera show the bag?"  # asked first
+        assert d["dialogue"][0]["fused"] in (["the bag is in a camera's view"], ["the bag is in no camera's view"])
     s = summarize(cfg, results)
     v = s["modes"]["human-robot-ask"]
     assert v["questions_per_scenario"] == np.mean([r["human-robot-ask"]["questions"] for r in results])
@@ -335,8 +382,10 @@ def test_chat_asks_and_fuses_a_reply(rules):
     s = session(rules)
     out = io.StringIO()
     ChatLoop(s, Console(file=out, width=120, no_color=True), steps_per_sentence=5).run_script(
-        ["the bag is near building 3", "no", "where are you?"])
+        ["the bag is near building 3", "yes", "no", "where are you?"])
     text = out.getvalue()
+    assert "robot asks: Does any camera show the bag?" in text
+    assert "understood: yes to 'Does any camera show the bag?': fused the bag is in a camera's view" in text
     assert "robot asks: Is the bag" in text and "understood: no to 'Is the bag" in text and "robot: I am" in text
     assert s.sentences[-1].reply and s.sentences[-1].observations[0].negated
 

@@ -300,6 +300,13 @@ def _belief(s, about) -> str:
     return "Most likely: " + "; ".join(f"{name}: {_pct(v)}" for name, v in top) + "."
 
 
+def camera_facts(x, target: str) -> list[str]:
+    """What a fused reply said about the cameras (``x`` a fused sentence or a ``SayResult``)."""
+    if getattr(x, "unseen", False):
+        return [f"the {target} is in no camera's view"]
+    return [f"the {target} is in a camera's view"] if getattr(x, "seen", False) else []
+
+
 def _told(s, about) -> str:
     if not s.sentences:
         return "You have not told me anything I could use yet."
@@ -307,8 +314,7 @@ def _told(s, about) -> str:
     parts, worst = [], None
     for x in s.sentences:
         v = float(x.raw[r, c])
-        facts = "; ".join([_fact(o) for o in x.observations] + ([f"the {s.target} is in no camera's view"]
-                                                                 if getattr(x, "unseen", False) else []))
+        facts = "; ".join([_fact(o) for o in x.observations] + camera_facts(x, s.target))
         parts.append(f"\"{facts}\"")
         if worst is None or v < worst[0]:
             worst = (v, facts)

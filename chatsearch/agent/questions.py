@@ -21,8 +21,18 @@ belief ``b`` by what the robot would *do* with the answer:
   ``C(b) = min_g [d(robot, g) + sum_x b(x) |x - g|]`` (go to the best place, then search around
   it), on a coarse grid.
 
+One more candidate where the world has cameras: "Does any camera show the bag?" (``kind``
+``"cameras"``), which the operator can always answer: "yes" fuses "the target is in a camera's
+view" (``seen_likelihood``), "no" fuses "in no camera's view" (as a first "not sure" does). It is
+scored by the same rule (its answer is certain: ``P(yes)`` is the belief mass the cameras see)
+and, with ``cameras_first`` (the default), asked before any other, whatever its score: the
+``steps`` proxy values ruling out scattered camera views at almost nothing, yet asking it first
+measured fewer search steps (docs/conversation.md). It is a candidate until it was asked or a
+"not sure" told the same.
+
 The robot asks when the best candidate's score reaches ``threshold`` and never asks the same
-question twice. Likelihoods come from ``grounder`` (the fitted expert in the chat and the
+question twice (``asked`` holds the asked questions' observations, ``None`` for the cameras
+question). Likelihoods come from ``grounder`` (the fitted expert in the chat and the
 experiment: 4 ms a likelihood, where FP-LGN takes a second), are computed once per candidate
 and cached, and are averaged over 2 x 2 blocks, so choosing is a handful of matrix-vector
 products (``benchmarks/bench_ask.py``). The question that is asked is fused with the session's
@@ -43,6 +53,7 @@ from chatsearch.vocab import Observation
 ASK_RELATIONS = ("near", "next to", "by", "in front of", "behind", "across from", "north of", "south of",
                  "east of", "west of", "at", "around")
 SCORES = ("eig", "steps")
+CAMERAS = "cameras"  # the kind of the question "Does any camera show the bag?"
 #: default thresholds: bits for ``eig``, steps for ``steps`` (tuned on 20 scenarios, docs/conversation.md)
 THRESHOLDS = {"eig": 0.05, "steps": 0.3}
 MIN_VIEW_FRACTION = 0.8  # the cameras must cover this share of a region for a "no" without seeing the target
@@ -55,32 +66,50 @@ COST_BLOCK_M = 8.0       # the coarse grid of the ``steps`` cost proxy
 class Question:
     """A yes/no question the robot asks: "Is the bag near building 7?"."""
 
-    observation: Observation  # the positive fact a "yes" confirms
+    observation: Observation | None  # the positive fact a "yes" confirms (None: the cameras question)
     gain: float               # its score when chosen (bits or steps)
     score: str = "steps"
     step: int = 0             # the robot's step when it asked
+    target: str = ""          # the cameras question's target (a relation question's is in its observation)
+
+    @property
+    def kind(self) -> str:
+        """``relation`` ("Is the bag near building 7?") or ``cameras`` ("Does any camera show the bag?")."""
+        return CAMERAS if self.observation is None else "relation"
 
     @property
     def text(self) -> str:
         o = self.observation
+        if o is None:
+            return f"Does any camera show the {self.target}?"
         return f"Is the {o.target} {o.relation} {o.landmark}?"
 
     def to_dict(self) -> dict:
-        return {"text": self.text, "observation": self.observation.to_dict(), "gain": float(self.gain),
-                "score": self.score, "step": int(self.step)}
+        d = {"text": self.text, "gain": float(self.gain), "score": self.score, "step": int(self.step)}
+        if self.observation is None:
+            return {**d, "kind": CAMERAS, "target": self.target}
+        return {**d, "observation": self.observation.to_dict()}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Question":
+        if d.get("kind") == CAMERAS:
+            return cls(None, float(d["gain"]), str(d.get("score", "steps")), int(d.get("step", 0)),
+                       target=str(d["target"]))
         return cls(Observation.from_dict(d["observation"]), float(d["gain"]), str(d.get("score", "steps")),
                    int(d.get("step", 0)))
 
 
 def unseen_likelihood(camera_views, shape) -> np.ndarray:
     """What a "not sure" says: 0 where a camera sees, 1 elsewhere (mixed with epsilon when fused)."""
+    return 1.0 - seen_likelihood(camera_views, shape)
+
+
+def seen_likelihood(camera_views, shape) -> np.ndarray:
+    """What "yes" to the cameras question says: 1 where a camera sees, 0 elsewhere."""
     seen = np.zeros(shape, bool)
     for v in camera_views:
         seen |= v
-    return np.where(seen, 0.0, 1.0)
+    return np.where(seen, 1.0, 0.0)
 
 
 def _mv(M: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -104,13 +133,14 @@ class QuestionChooser:
 
     def __init__(self, m, grid, reachable: np.ndarray, grounder, *, target: str = "bag", camera_views=(),
                  epsilon: float = 0.05, score: str = "steps", threshold: float | None = None,
-                 relations: tuple[str, ...] = ASK_RELATIONS, max_buildings: int = 12):
+                 relations: tuple[str, ...] = ASK_RELATIONS, max_buildings: int = 12, cameras_first: bool = True):
         if score not in SCORES:
             raise ValueError(f"score must be one of {', '.join(SCORES)}, got {score!r}")
         self.m, self.grid, self.grounder, self.target = m, grid, grounder, target
         self.reachable = np.asarray(reachable, bool)
         self.epsilon, self.score, self.relations, self.max_buildings = epsilon, score, relations, max_buildings
         self.threshold = THRESHOLDS[score] if threshold is None else float(threshold)
+        self.cameras_first = cameras_first
         cams = np.zeros(grid.shape, bool)
         for v in camera_views:
             cams |= v
@@ -127,7 +157,9 @@ class QuestionChooser:
         self._full: dict[tuple[str, str], np.ndarray] = {}  # full-grid likelihood (for answers)
         self._near_idx = None
         self._cost = None
-        self.unseen_fused = False  # a "not sure" was fused already: a later one fuses nothing
+        # a fused reply said whether a camera shows the target (a first "not sure", or an answer to
+        # the cameras question): a later "not sure" fuses nothing, the cameras question is no candidate
+        self.unseen_fused = False
 
     # -- likelihoods -----------------------------------------------------------------------
     def likelihood(self, landmark: str, relation: str) -> np.ndarray:
@@ -192,7 +224,7 @@ class QuestionChooser:
         near = (d <= NEAR_M) & (nb >= 0)
         mass = np.bincount(nb[near], weights=p[near], minlength=len(self.m.buildings))
         order = [int(i) for i in np.argsort(-mass, kind="stable")[:self.max_buildings] if mass[i] > 0]
-        asked = {(o.landmark, o.relation) for o in asked}
+        asked = {(o.landmark, o.relation) for o in asked if o is not None}
         return [(self.m.buildings[i].id, r) for i in order for r in self.relations
                 if (self.m.buildings[i].id, r) not in asked]
 
@@ -265,14 +297,18 @@ class QuestionChooser:
             self._cost = (agg, len(ids), cx, cy, D)
         return self._cost
 
+    def _robot_distance(self, cell) -> np.ndarray:
+        """Metres from the robot at ``cell`` to each coarse cell of the cost grid (0 without one)."""
+        _, n, cx, cy, _ = self._cost_grid()
+        if cell is None:
+            return np.zeros(n)
+        m = self.grid.cell
+        return np.hypot(cx - (cell[0] + 0.5) * m, cy - (cell[1] + 0.5) * m)
+
     def _steps(self, b, Lp, p_yes, p_no, cell, unsure=None) -> np.ndarray:
         """Expected reduction of ``C(b) = min_g [d(robot, g) + E_b |x - g|]`` (module docstring)."""
         agg_m, n, cx, cy, D = self._cost_grid()
-        if cell is None:
-            dr = np.zeros(n)
-        else:
-            m = self.grid.cell
-            dr = np.hypot(cx - (cell[0] + 0.5) * m, cy - (cell[1] + 0.5) * m)
+        dr = self._robot_distance(cell)
 
         def agg(M):  # [n_cand, X] -> [n_cand, coarse cells]
             return np.asarray((agg_m.T @ M.T).T, dtype=np.float32)
@@ -292,13 +328,51 @@ class QuestionChooser:
             gain = gain + p_uns * (c0 - float(np.min(dr + (D @ u) / u.sum())))
         return gain
 
+    def camera_gain(self, p: np.ndarray, cell=None, asked=()) -> float | None:
+        """The score of "Does any camera show the target?" under ``p``; None when it is no
+        candidate (no cameras, asked already, or a "not sure" has told the same)."""
+        if not self.cams.any() or self.unseen_fused or any(o is None for o in asked):
+            return None
+        b = _blocks(p, BLOCK).ravel()[self._keep]
+        b = b / b.sum()
+        cs, e = self._cam_share, self.epsilon
+        p_yes = float((b * cs).sum())  # the operator sees whether a camera shows it: no "not sure"
+        posts = (b * ((1.0 - e) * cs + e / 2.0), b * ((1.0 - e) * (1.0 - cs) + e / 2.0))
+        if self.score == "eig":
+            def h(u):
+                u = u / u.sum()
+                return -float(np.where(u > 0, u * np.log(np.where(u > 0, u, 1.0)), 0.0).sum())
+            h0 = h(b)
+            return (p_yes * (h0 - h(posts[0])) + (1.0 - p_yes) * (h0 - h(posts[1]))) / math.log(2.0)
+        cost = self._cost_fn(cell)
+        c0 = cost(b)
+        return p_yes * (c0 - cost(posts[0])) + (1.0 - p_yes) * (c0 - cost(posts[1]))
+
+    def _cost_fn(self, cell):
+        """``u`` (block masses) -> ``C(u / sum u)`` with the robot at ``cell`` (``_steps``)."""
+        agg_m, _, _, _, D = self._cost_grid()
+        dr = self._robot_distance(cell)
+
+        def cost(u):
+            c = np.asarray(agg_m.T @ np.asarray(u, np.float32), dtype=np.float64)
+            return float(np.min(dr + (D @ c) / c.sum()))
+        return cost
+
     def choose(self, p: np.ndarray, cell=None, asked=(), step: int = 0, force: bool = False) -> Question | None:
         """The best question under ``p`` if its score reaches the threshold (or ``force``)."""
+        cam = self.camera_gain(p, cell, asked)
+        if cam is not None and self.cameras_first:
+            return Question(None, cam, self.score, int(step), target=self.target)
         keys, gain = self.scores(p, cell, asked)
-        if not keys:
+        if not keys and cam is None:
             return None
-        i = int(np.argmax(gain))
-        if not force and not gain[i] >= self.threshold:
+        i = int(np.argmax(gain)) if keys else -1
+        best = float(gain[i]) if keys else -math.inf
+        if cam is not None and cam > best:
+            best, i = cam, -1
+        if not force and not best >= self.threshold:
             return None
+        if i < 0:
+            return Question(None, best, self.score, int(step), target=self.target)
         lm, rel = keys[i]
-        return Question(Observation(self.target, rel, lm), float(gain[i]), self.score, int(step))
+        return Question(Observation(self.target, rel, lm), best, self.score, int(step))

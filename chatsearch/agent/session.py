@@ -15,7 +15,8 @@
   (``SayResult.answer``, worded by ``agent/answers.py`` from the belief, map and record) and
   never fused; with ``ask="auto"`` ``maybe_ask()`` poses the yes/no question worth most
   (``agent/questions.py``), at most one open at a time; a short reply ("yes", "no", "not sure")
-  is fused as the question's observation, its negation, or nothing (``/undo`` takes it back).
+  is fused as the question's observation, its negation, or nothing (``/undo`` takes it back); to
+  the first question, "Does any camera show the bag?", as "in a camera's view" or "in none".
 - The log (JSONL, one record a line, flushed as written): a ``session`` header, then
   ``sentence``, ``step``, ``undo``, ``reset``, ``question`` (the robot asked), ``reply`` (the
   operator's reply to it, with what was fused) and ``answer`` (the robot's answer to the
@@ -73,7 +74,8 @@ class SayResult:
     topic: str | None = None     # what that answer is about (agent/answers.py TOPICS)
     reply: str | None = None     # yes | no | unsure: a short reply to the robot's open question
     question: object = None      # that question (agent/questions.Question)
-    unseen: bool = False         # a first "not sure": fused as "the target is in no camera's view"
+    unseen: bool = False         # a first "not sure", or "no" to the cameras question: "the target is in no camera's view"
+    seen: bool = False           # "yes" to the cameras question: fused as "the target is in a camera's view"
 
 
 class SessionLog:
@@ -209,6 +211,7 @@ class _Sentence:
     raw: np.ndarray    # the grounder's joint likelihood (negation applied), float32, for /why and answers
     reply: bool = False  # a reply to the robot's question, not a sentence of the operator's own
     unseen: bool = False  # a "not sure": the target is in no camera's view (questions.py)
+    seen: bool = False    # "yes" to the cameras question: the target is in a camera's view
 
 
 class SearchSession:
@@ -339,7 +342,7 @@ class SearchSession:
         if self.ask != "auto" and not force:
             return None
         ch = self.chooser()
-        ch.unseen_fused = any(x.unseen for x in self.sentences)
+        ch.unseen_fused = self.cameras_told()
         q = ch.choose(self.belief.posterior, self.cell, self.asked, self.step, force=force)
         if q is not None:
             self.open_question = q
@@ -347,12 +350,17 @@ class SearchSession:
             self._write({"type": "question", "question": q.to_dict()})
         return q
 
+    def cameras_told(self) -> bool:
+        """Whether a fused reply already says if a camera shows the target (a first "not sure",
+        or an answer to the cameras question): a later "not sure" then fuses nothing."""
+        return any(x.unseen or x.seen for x in self.sentences)
+
     def _close_question(self, reply: str, text: str = "", obs=(), fused: bool = False, error=None,
-                        unseen: bool = False) -> None:
+                        unseen: bool = False, seen: bool = False) -> None:
         q, self.open_question = self.open_question, None
         self._write({"type": "reply", "text": text, "reply": reply, "question": q.text if q else "",
                      "observations": [o.to_dict() for o in obs], "fused": fused, "error": error,
-                     **({"unseen": True} if unseen else {})})
+                     **({"unseen": True} if unseen else {}), **({"seen": True} if seen else {})})
 
     def interpret(self, text: str) -> SayResult:
         """Parse only (nothing changes yet): the observations, or why there are none. A question,
@@ -369,9 +377,13 @@ class SearchSession:
             kind, rest = short
             res.kind, res.reply, res.question = "reply", kind, q
             o = q.observation
-            res.observations = [] if kind == "unsure" else [o if kind == "yes" else
-                                                            Observation(o.target, o.relation, o.landmark, True)]
-            res.unseen = kind == "unsure" and not any(x.unseen for x in self.sentences)
+            if o is None:  # "Does any camera show the bag?"
+                res.seen = kind == "yes"
+                res.unseen = kind == "no" and not self.cameras_told()
+            else:
+                res.observations = [] if kind == "unsure" else [o if kind == "yes" else
+                                                                Observation(o.target, o.relation, o.landmark, True)]
+                res.unseen = kind == "unsure" and not self.cameras_told()
             if rest:  # "no, it's behind 4": the rest is read as a sentence too
                 more = self.interpret_plain(rest)
                 if more.kind == "observation":
@@ -468,16 +480,16 @@ class SearchSession:
 
     def _fuse_reply(self, res: SayResult, t0: float) -> SayResult:
         """Fuse a short reply to the open question; log it as a ``reply`` record."""
-        if res.observations or res.unseen:
+        if res.observations or res.unseen or res.seen:
             try:
-                self._fuse(res.text, res.observations, reply=True, unseen=res.unseen)
+                self._fuse(res.text, res.observations, reply=True, unseen=res.unseen, seen=res.seen)
                 res.fused = True
             except ChatsearchError as e:  # (Cancelled passes: the question stays open, nothing logged)
                 res.error = str(e)
         else:
             res.fused = False
         self._close_question(res.reply, res.text, res.observations, res.fused, res.error,
-                             unseen=res.unseen and res.fused)
+                             unseen=res.unseen and res.fused, seen=res.seen and res.fused)
         res.seconds += time.perf_counter() - t0
         self.last = res
         return res
@@ -539,24 +551,27 @@ class SearchSession:
             self._refused.add(e.kind)
             return observation_likelihood(self.expert(), o, m, grid)
 
-    def _likelihoods(self, obs: list[Observation], unseen: bool) -> list[np.ndarray]:
-        """Each observation's likelihood, and for a "not sure" reply the cameras' unseen area."""
+    def _likelihoods(self, obs: list[Observation], unseen: bool, seen: bool = False) -> list[np.ndarray]:
+        """Each observation's likelihood, and for a "not sure" reply the cameras' unseen area
+        (for "yes" to the cameras question their seen area)."""
         Ls = [self.likelihood(o) for o in obs]
-        if unseen:
-            from chatsearch.agent.questions import unseen_likelihood
+        if unseen or seen:
+            from chatsearch.agent.questions import seen_likelihood, unseen_likelihood
 
-            Ls.append(unseen_likelihood(self.world.camera_views, self.world.grid.shape))
+            f = unseen_likelihood if unseen else seen_likelihood
+            Ls.append(f(self.world.camera_views, self.world.grid.shape))
         return Ls
 
-    def _fuse(self, text: str, obs: list[Observation], reply: bool = False, unseen: bool = False) -> None:
-        Ls = self._likelihoods(obs, unseen)
+    def _fuse(self, text: str, obs: list[Observation], reply: bool = False, unseen: bool = False,
+              seen: bool = False) -> None:
+        Ls = self._likelihoods(obs, unseen, seen)
         if self.should_cancel is not None and self.should_cancel():
             raise Cancelled
         mixed = human_likelihood(Ls, self.epsilon)
         self.belief.update(mixed)  # raises ZeroEvidence before anything changes
         with np.errstate(divide="ignore"):
             log_l = np.log(mixed)
-        self.sentences.append(_Sentence(text, obs, log_l, np.prod(Ls, axis=0).astype(np.float32), reply, unseen))
+        self.sentences.append(_Sentence(text, obs, log_l, np.prod(Ls, axis=0).astype(np.float32), reply, unseen, seen))
         self._replan = True
 
     def reground(self, grounder=None, landmarks=None) -> int:
@@ -570,7 +585,7 @@ class SearchSession:
         todo = [x for x in self.sentences
                 if landmarks is None or any(o.landmark in landmarks for o in x.observations)]
         for x in todo:
-            Ls = self._likelihoods(x.observations, x.unseen)
+            Ls = self._likelihoods(x.observations, x.unseen, x.seen)
             with np.errstate(divide="ignore"):
                 x.log_l = np.log(human_likelihood(Ls, self.epsilon))
             x.raw = np.prod(Ls, axis=0).astype(np.float32)
@@ -708,7 +723,8 @@ class SearchSession:
                 obs = [Observation.from_dict(o) for o in rec["observations"]]
                 if rec["fused"]:
                     try:
-                        s._fuse(rec["text"], obs, reply=True, unseen=bool(rec.get("unseen", False)))
+                        s._fuse(rec["text"], obs, reply=True, unseen=bool(rec.get("unseen", False)),
+                                seen=bool(rec.get("seen", False)))
                     except (ChatsearchError, ValueError) as e:
                         raise LogError(f"{path} line {n}: cannot replay the reply {rec['text']!r} ({e})") from None
         s._replan = True  # the replay applied every update in order: the belief is the original's

@@ -23,7 +23,7 @@ from chatsearch.sim.episode import ALL_MODES, ASK_MODES, POLICIES, STEP_LIMIT, W
 from chatsearch.sim.scenario import N_CAMERAS, random_scenario
 from chatsearch.world.regions import list_regions
 
-EXPERIMENT_VERSION = 6  # +1 whenever a result would change for the same config (6: a mode's seed is its place in MODES)
+EXPERIMENT_VERSION = 8  # +1 whenever a result would change for the same config (8: the cameras question, asked first)
 
 
 @dataclass(frozen=True)
@@ -162,7 +162,8 @@ def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
                      "sentences": len(speaker.transcript) if speaker else 0,
                      "parse_errors": (speaker.parse_errors if speaker else 0) + (asker.parse_errors if asker else 0)}
         if asker is not None:  # the questions asked and the answers given (SIMULATED operator)
-            out[mode].update(questions=len(asker.dialogue), replies=dict(asker.replies), dialogue=asker.dialogue)
+            out[mode].update(questions=len(asker.dialogue), replies=dict(asker.replies),
+                             camera_replies=dict(asker.camera_replies), dialogue=asker.dialogue)
     world.map._cache.clear()  # the map is shared across scenarios: drop this one's grounder caches
     return out
 
@@ -260,6 +261,8 @@ def summarize(cfg: ExperimentConfig, results: list[dict]) -> dict:
                             sd_questions=float(q.std(ddof=1)) if len(results) > 1 else 0.0,
                             replies={k: int(sum(r[m].get("replies", {}).get(k, 0) for r in results))
                                      for k in ("yes", "no", "unsure", "sentence")},
+                            camera_replies={k: int(sum(r[m].get("camera_replies", {}).get(k, 0) for r in results))
+                                            for k in ("yes", "no", "unsure")},
                             not_sure_share=float(unsure / q.sum()) if q.sum() else 0.0)
     tests = {}
     if len(results) > 1:

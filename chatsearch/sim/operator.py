@@ -23,7 +23,8 @@ Asked a yes/no question by the robot ("Is the bag near building 7?", mode ``huma
 model as its reports: when a camera sees the target, "yes" if it would say the relation holds
 there (its probability > 0.5), else "no"; when none does, "no" if the cameras together show at
 least 80 % of the region where it would say yes (``MIN_VIEW_FRACTION``, as for a negative
-report), else "not sure". It types the answer ``ANSWER_DELAY`` steps later, as a short reply
+report), else "not sure"; to "Does any camera show the bag?" (asked first) "yes" or "no", which it always
+knows. It types the answer ``ANSWER_DELAY`` steps later, as a short reply
 ("yes", "nope", "not sure", ...) or, one time in five, as a full sentence (``render``); short
 replies are resolved against the open question by ``chatsearch.agent.answers.short_reply`` (the
 chat's code), full sentences go through the parser.
@@ -35,7 +36,7 @@ import numpy as np
 import shapely
 
 from chatsearch.agent.answers import short_reply
-from chatsearch.agent.questions import SCORES, QuestionChooser, unseen_likelihood
+from chatsearch.agent.questions import SCORES, QuestionChooser, seen_likelihood, unseen_likelihood
 from chatsearch.lab.crowd import Annotator, population, small_concave
 from chatsearch.ground.geometry import LandmarkFeatures
 from chatsearch.vocab import Observation
@@ -52,9 +53,11 @@ SHORT_REPLIES = {"yes": ("yes", "Yes.", "yeah", "yep", "yes it is", "Correct"),
                  "unsure": ("not sure", "I can't tell", "no idea", "don't know", "Not sure, sorry", "I can't see")}
 
 
-def render_reply(kind: str, obs: Observation, rng: np.random.Generator, p_sentence: float = P_SENTENCE_REPLY) -> str:
-    """An answer to "Is the bag <obs>?" as the operator might type it."""
-    if kind in ("yes", "no") and rng.random() < p_sentence:
+def render_reply(kind: str, obs: Observation | None, rng: np.random.Generator,
+                 p_sentence: float = P_SENTENCE_REPLY) -> str:
+    """An answer to "Is the bag <obs>?" as the operator might type it (``obs`` None: to "Does
+    any camera show the bag?", always a short reply)."""
+    if kind in ("yes", "no") and obs is not None and rng.random() < p_sentence:
         return render(obs if kind == "yes" else Observation(obs.target, obs.relation, obs.landmark, True), rng)
     opts = SHORT_REPLIES[kind]
     return opts[int(rng.integers(len(opts)))]
@@ -192,8 +195,12 @@ class SimulatedOperator:
             self._yes[key] = (rows, cols, x, y)
         return self._yes[key]
 
-    def answer(self, world, obs: Observation) -> str:
-        """"yes", "no" or "unsure": the answer to "Is the target <obs>?" (module docstring)."""
+    def answer(self, world, obs: Observation | None) -> str:
+        """"yes", "no" or "unsure": the answer to "Is the target <obs>?" (module docstring);
+        ``obs`` None: to "Does any camera show the target?", which it always knows."""
+        if obs is None:
+            tr, tc = world.target_cell
+            return "yes" if any(v[tr, tc] for v in world.camera_views) else "no"
         try:
             b = world.map.building(obs.landmark)
         except Exception:  # noqa: BLE001 - a place the operator cannot find on the map
@@ -284,6 +291,7 @@ class Asker:
         self.asked: list[Observation] = []
         self.dialogue: list[dict] = []
         self.replies = {"yes": 0, "no": 0, "unsure": 0, "sentence": 0}
+        self.camera_replies = {"yes": 0, "no": 0, "unsure": 0}  # of these, to "Does any camera show it?"
         self.parse_errors = 0
         self._chooser = None
         self.ctx = None
@@ -316,10 +324,27 @@ class Asker:
             self.ctx = ParseContext.from_map(world.map, (self.op.target,), kinds=("building",))
         o = q.observation
         kind = self.op.answer(world, o)
-        truth = [] if kind == "unsure" else [o if kind == "yes" else Observation(o.target, o.relation, o.landmark, True)]
+        truth = [] if kind == "unsure" or o is None else [
+            o if kind == "yes" else Observation(o.target, o.relation, o.landmark, True)]
         text = render_reply(kind, o, self.op.reply_rng)
         short = short_reply(text)
         obs: list[Observation] = []
+        chooser = self.chooser(world)
+        if o is None:  # the cameras question: a short reply, read as the chat reads it
+            reply = short[0] if short is not None else "unsure"
+            self.replies[reply] += 1
+            self.camera_replies[reply] += 1
+            out, fused = [], []
+            if reply in ("yes", "no") and not chooser.unseen_fused:
+                f = seen_likelihood if reply == "yes" else unseen_likelihood
+                out = [f(world.camera_views, world.grid.shape)]
+                fused = [f"the {self.op.target} is in {'a' if reply == 'yes' else 'no'} camera's view"]
+                chooser.unseen_fused = True  # what the cameras show is known: a "not sure" fuses nothing more
+            if reply != kind:
+                self.parse_errors += 1
+            self.dialogue.append({"step": q.step, "answered": step, "question": q.text, "gain": round(q.gain, 4),
+                                  "answer": text, "reply": reply, "fused": fused})
+            return out
         if short is not None:  # resolved against the open question, as the chat does
             reply, rest = short
             obs = [] if reply == "unsure" else [o if reply == "yes" else Observation(o.target, o.relation, o.landmark, True)]
@@ -335,7 +360,6 @@ class Asker:
         self.op.said.update(truth)  # what it answered, it does not report again on its own
         out = [observation_likelihood(self.grounder, x, world.map, world.grid) for x in obs]
         fused = [str(x) for x in obs]
-        chooser = self.chooser(world)
         if short is not None and short[0] == "unsure" and not chooser.unseen_fused:
             out.append(unseen_likelihood(world.camera_views, world.grid.shape))  # (questions.py docstring)
             chooser.unseen_fused = True
