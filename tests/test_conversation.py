@@ -319,6 +319,35 @@ def test_without_cameras_no_answer_can_help_and_the_robot_does_not_ask(world, ex
     assert keys and np.allclose(gains, 0.0, atol=1e-6)
 
 
+def test_the_cameras_question_first_scored_or_never(world, expert):
+    flat = Belief(world.reachable).posterior
+    first = QuestionChooser(world.map, world.grid, world.reachable, expert, camera_views=world.camera_views)
+    q = first.choose(flat, world.start_cell())
+    assert q.kind == "cameras" and q.gain == pytest.approx(first.camera_gain(flat, world.start_cell()))
+    assert first.choose(flat, world.start_cell(), asked=[None]).kind == "relation"  # never asked twice
+    scored = QuestionChooser(world.map, world.grid, world.reachable, expert, camera_views=world.camera_views,
+                             cameras="scored")
+    keys, gains = scored.scores(flat, world.start_cell())
+    want = "cameras" if first.camera_gain(flat, world.start_cell()) > gains.max() else "relation"
+    assert scored.choose(flat, world.start_cell(), force=True).kind == want
+    never = QuestionChooser(world.map, world.grid, world.reachable, expert, camera_views=world.camera_views,
+                            cameras="never")
+    assert never.camera_gain(flat) is None and never.choose(flat, force=True).kind == "relation"
+    eig = QuestionChooser(world.map, world.grid, world.reachable, expert, camera_views=world.camera_views,
+                          score="eig")
+    cs = eig._cam_share
+    b = _blocks(flat, BLOCK).ravel()[eig._keep]
+    b = b / b.sum()
+    p_yes = float((b * cs).sum())
+
+    def H(u):
+        u = u / u.sum()
+        return -(u[u > 0] * np.log2(u[u > 0])).sum()
+
+    want = p_yes * (H(b) - H(b * (0.95 * cs + 0.025))) + (1 - p_yes) * (H(b) - H(b * (0.95 * (1 - cs) + 0.025)))
+    assert eig.camera_gain(flat) == pytest.approx(want, rel=1e-6) and want > 0.5
+
+
 def test_steps_score_prefers_questions_about_the_likely_area(world, expert):
     ch = QuestionChooser(world.map, world.grid, world.reachable, expert, camera_views=[world.reachable],
                          score="steps")
@@ -392,7 +421,7 @@ def test_chat_asks_and_fuses_a_reply(rules):
 
 def test_bad_ask_options_are_one_line_exit_2(capsys):
     for argv in (["chat", "--ask", "sometimes"], ["experiment", "--ask-score", "vibes"],
-                 ["experiment", "--ask-gap", "0", "--scenarios", "1"]):
+                 ["experiment", "--ask-gap", "0", "--scenarios", "1"], ["experiment", "--ask-cameras", "often"]):
         with pytest.raises(SystemExit) as e:
             code = main(argv)
             raise SystemExit(code)

@@ -25,10 +25,10 @@ One more candidate where the world has cameras: "Does any camera show the bag?" 
 ``"cameras"``), which the operator can always answer: "yes" fuses "the target is in a camera's
 view" (``seen_likelihood``), "no" fuses "in no camera's view" (as a first "not sure" does). It is
 scored by the same rule (its answer is certain: ``P(yes)`` is the belief mass the cameras see)
-and, with ``cameras_first`` (the default), asked before any other, whatever its score: the
+and, with ``cameras="first"`` (the default), asked before any other, whatever its score: the
 ``steps`` proxy values ruling out scattered camera views at almost nothing, yet asking it first
-measured fewer search steps (docs/conversation.md). It is a candidate until it was asked or a
-"not sure" told the same.
+measured fewer search steps (docs/conversation.md); ``"scored"`` asks it when it scores best,
+``"never"`` leaves it out. It is a candidate until it was asked or a "not sure" told the same.
 
 The robot asks when the best candidate's score reaches ``threshold`` and never asks the same
 question twice (``asked`` holds the asked questions' observations, ``None`` for the cameras
@@ -54,6 +54,7 @@ ASK_RELATIONS = ("near", "next to", "by", "in front of", "behind", "across from"
                  "east of", "west of", "at", "around")
 SCORES = ("eig", "steps")
 CAMERAS = "cameras"  # the kind of the question "Does any camera show the bag?"
+CAMERA_MODES = ("first", "scored", "never")  # when the cameras question is asked (module docstring)
 #: default thresholds: bits for ``eig``, steps for ``steps`` (tuned on 20 scenarios, docs/conversation.md)
 THRESHOLDS = {"eig": 0.05, "steps": 0.3}
 MIN_VIEW_FRACTION = 0.8  # the cameras must cover this share of a region for a "no" without seeing the target
@@ -133,14 +134,16 @@ class QuestionChooser:
 
     def __init__(self, m, grid, reachable: np.ndarray, grounder, *, target: str = "bag", camera_views=(),
                  epsilon: float = 0.05, score: str = "steps", threshold: float | None = None,
-                 relations: tuple[str, ...] = ASK_RELATIONS, max_buildings: int = 12, cameras_first: bool = True):
+                 relations: tuple[str, ...] = ASK_RELATIONS, max_buildings: int = 12, cameras: str = "first"):
         if score not in SCORES:
             raise ValueError(f"score must be one of {', '.join(SCORES)}, got {score!r}")
+        if cameras not in CAMERA_MODES:
+            raise ValueError(f"cameras must be one of {', '.join(CAMERA_MODES)}, got {cameras!r}")
         self.m, self.grid, self.grounder, self.target = m, grid, grounder, target
         self.reachable = np.asarray(reachable, bool)
         self.epsilon, self.score, self.relations, self.max_buildings = epsilon, score, relations, max_buildings
         self.threshold = THRESHOLDS[score] if threshold is None else float(threshold)
-        self.cameras_first = cameras_first
+        self.cameras = cameras
         cams = np.zeros(grid.shape, bool)
         for v in camera_views:
             cams |= v
@@ -331,7 +334,7 @@ class QuestionChooser:
     def camera_gain(self, p: np.ndarray, cell=None, asked=()) -> float | None:
         """The score of "Does any camera show the target?" under ``p``; None when it is no
         candidate (no cameras, asked already, or a "not sure" has told the same)."""
-        if not self.cams.any() or self.unseen_fused or any(o is None for o in asked):
+        if self.cameras == "never" or not self.cams.any() or self.unseen_fused or any(o is None for o in asked):
             return None
         b = _blocks(p, BLOCK).ravel()[self._keep]
         b = b / b.sum()
@@ -361,7 +364,7 @@ class QuestionChooser:
     def choose(self, p: np.ndarray, cell=None, asked=(), step: int = 0, force: bool = False) -> Question | None:
         """The best question under ``p`` if its score reaches the threshold (or ``force``)."""
         cam = self.camera_gain(p, cell, asked)
-        if cam is not None and self.cameras_first:
+        if cam is not None and self.cameras == "first":
             return Question(None, cam, self.score, int(step), target=self.target)
         keys, gain = self.scores(p, cell, asked)
         if not keys and cam is None:

@@ -27,7 +27,8 @@ def _experiment(args) -> int:
                            parser=args.parser, grounder=grounder, epsilon=args.epsilon, seed=args.seed,
                            policy=args.policy, cameras=args.cameras, tpr=args.tpr, tnr=args.tnr,
                            scenario_file=args.scenario_file, ask_score=args.ask_score,
-                           ask_threshold=args.ask_threshold, ask_gap=args.ask_gap, ask_delay=args.ask_delay)
+                           ask_threshold=args.ask_threshold, ask_gap=args.ask_gap, ask_delay=args.ask_delay,
+                           ask_cameras=args.ask_cameras)
     results = None
     with RichProgress() as prog:
         for ev in run_experiment(cfg, workers=args.workers, ray_address=args.ray):
@@ -118,6 +119,9 @@ def add(sub) -> None:
                     help="human-robot-ask: the score a question needs (default 0.3 steps / 0.05 bits)")
     ex.add_argument("--ask-gap", type=int, default=5, help="human-robot-ask: fewest steps between questions")
     ex.add_argument("--ask-delay", type=int, default=3, help="human-robot-ask: steps the operator takes to answer")
+    ex.add_argument("--ask-cameras", default="first", choices=["first", "scored", "never"],
+                    help='human-robot-ask: "Does any camera show the bag?" asked first (default), '
+                         "when it scores best, or never")
     ex.add_argument("--dialogues", default=None, metavar="FILE.jsonl",
                     help="write the questions asked and answers given, one line per scenario")
     ex.add_argument("--json", action="store_true")

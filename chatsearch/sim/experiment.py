@@ -45,6 +45,7 @@ class ExperimentConfig:
     ask_threshold: float | None = None  # ... the score a question needs (None: the score's default)
     ask_gap: int = 5                  # ... fewest steps between two questions
     ask_delay: int = 3                # ... steps the simulated operator takes to answer
+    ask_cameras: str = "first"        # ... when "Does any camera show the bag?" is asked (first | scored | never)
 
     def __post_init__(self):
         from chatsearch.settings import check
@@ -58,6 +59,10 @@ class ExperimentConfig:
 
         if self.ask_score not in SCORES:
             raise ChatsearchError(f"--ask-score {self.ask_score}: use one of {', '.join(SCORES)}")
+        from chatsearch.agent.questions import CAMERA_MODES
+
+        if self.ask_cameras not in CAMERA_MODES:
+            raise ChatsearchError(f"--ask-cameras {self.ask_cameras}: use one of {', '.join(CAMERA_MODES)}")
         if self.ask_gap < 1 or self.ask_delay < 0:
             raise ChatsearchError("--ask-gap needs 1 or more steps and --ask-delay 0 or more")
         if self.ask_threshold is not None and not np.isfinite(self.ask_threshold):
@@ -155,7 +160,8 @@ def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
             speaker = Speaker(op, parser, grounder)
             if mode in ASK_MODES:
                 asker = Asker(op, parser, grounder, _chooser_grounder(), score=cfg.ask_score,
-                              threshold=cfg.ask_threshold, gap=cfg.ask_gap, delay=cfg.ask_delay, epsilon=cfg.epsilon)
+                              threshold=cfg.ask_threshold, gap=cfg.ask_gap, delay=cfg.ask_delay, epsilon=cfg.epsilon,
+                              cameras=cfg.ask_cameras)
         res = run_episode(world, mode, np.random.default_rng([scen.seed, mi]), speak=speaker,
                           step_limit=cfg.step_limit, epsilon=cfg.epsilon, policy=cfg.policy, ask=asker)
         out[mode] = {"steps": res.steps, "found": res.found,
@@ -275,7 +281,7 @@ def summarize(cfg: ExperimentConfig, results: list[dict]) -> dict:
             "parser": cfg.parser, "grounder": cfg.grounder, "epsilon": cfg.epsilon, "policy": cfg.policy,
             "cameras": cfg.cameras, "tpr": cfg.tpr, "tnr": cfg.tnr,
             **({"ask": {"score": cfg.ask_score, "threshold": cfg.ask_threshold, "gap": cfg.ask_gap,
-                        "delay": cfg.ask_delay}} if any(m in ASK_MODES for m in cfg.modes) else {}),
+                        "delay": cfg.ask_delay, "cameras": cfg.ask_cameras}} if any(m in ASK_MODES for m in cfg.modes) else {}),
             "note": "simulated operator and simulated search world"}
 
 

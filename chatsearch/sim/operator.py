@@ -279,12 +279,13 @@ class Asker:
 
     def __init__(self, operator: SimulatedOperator, parser, grounder, chooser_grounder=None, *, score: str = "steps",
                  threshold: float | None = None, gap: int = ASK_GAP, delay: int = ANSWER_DELAY,
-                 epsilon: float = 0.05):
+                 epsilon: float = 0.05, cameras: str = "first"):
         if score not in SCORES:
             raise ValueError(f"score must be one of {', '.join(SCORES)}")
         self.op, self.parser, self.grounder = operator, parser, grounder
         self.chooser_grounder = chooser_grounder or grounder
         self.score, self.threshold, self.gap, self.delay, self.epsilon = score, threshold, gap, delay, epsilon
+        self.cameras = cameras  # when the cameras question is asked (questions.CAMERA_MODES)
         self.open = None
         self.due = 0
         self.next_ask = 0
@@ -300,7 +301,8 @@ class Asker:
         if self._chooser is None or self._chooser.m is not world.map:
             self._chooser = QuestionChooser(world.map, world.grid, world.reachable, self.chooser_grounder,
                                             target=self.op.target, camera_views=world.camera_views,
-                                            epsilon=self.epsilon, score=self.score, threshold=self.threshold)
+                                            epsilon=self.epsilon, score=self.score, threshold=self.threshold,
+                                            cameras=self.cameras)
         return self._chooser
 
     def __call__(self, world, step: int, belief, cell) -> list:
