@@ -404,6 +404,8 @@ def test_human_robot_ask_mode_logs_its_dialogue(tmp_path):
     v = s["modes"]["human-robot-ask"]
     assert v["questions_per_scenario"] == np.mean([r["human-robot-ask"]["questions"] for r in results])
     assert 0.0 <= v["not_sure_share"] <= 1.0 and "simulated" in s["note"]
+    seen = [r["camera_sees_target"] for r in results]
+    assert v["by_cameras"]["seen"]["scenarios"] == sum(seen) and v["by_cameras"]["unseen"]["scenarios"] == 2 - sum(seen)
 
 
 # -- the chat and the command line -----------------------------------------------------------

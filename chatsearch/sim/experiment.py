@@ -147,7 +147,8 @@ def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
     scen = (_file_scenarios(cfg.scenario_file)[index] if cfg.scenario_file else
             random_scenario(regions[index % len(regions)], cfg.seed * 100_000 + index, n_cameras=cfg.cameras))
     world = World(scen, Detector(tpr=cfg.tpr, tnr=cfg.tnr))
-    out = {"scenario": index, "map": scen.map_name}
+    out = {"scenario": index, "map": scen.map_name,
+           "camera_sees_target": bool(any(v[world.target_cell] for v in world.camera_views))}
     said_yes: dict = {}  # the operator's judgements on this map, shared by its two modes
     for mode in cfg.modes:
         # a mode's detector draws never depend on which other modes run; human-robot-ask draws the
@@ -260,6 +261,11 @@ def summarize(cfg: ExperimentConfig, results: list[dict]) -> dict:
                     "success_rate": float(found.mean()),
                     "sentences": int(sum(r[m]["sentences"] for r in results)),
                     "parse_errors": int(sum(r[m]["parse_errors"] for r in results))}
+        if all("camera_sees_target" in r for r in results):  # where a camera sees the target, and not
+            seen = np.array([r["camera_sees_target"] for r in results])
+            modes[m]["by_cameras"] = {k: {"scenarios": int(w.sum()),
+                                          "mean_steps": float(steps[m][w].mean()) if w.any() else None}
+                                      for k, w in (("seen", seen), ("unseen", ~seen))}
         if m in ASK_MODES:
             q = np.array([r[m].get("questions", 0) for r in results], float)
             unsure = sum(r[m].get("replies", {}).get("unsure", 0) for r in results)
