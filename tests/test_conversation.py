@@ -216,6 +216,37 @@ def test_the_cameras_question_is_asked_first_and_fuses_what_the_cameras_show(rul
     assert float(other.belief.posterior[seen].sum()) < before / 5
 
 
+@pytest.mark.parametrize("text,want", [("I can't see it", "no"), ("none of them", "no"), ("not on any camera", "no"),
+                                       ("nothing on the screens", "no"), ("no", "no"), ("I see it on camera 3", "yes"),
+                                       ("camera 12 shows it", "yes"), ("yep", "yes"), ("not sure", "unsure"),
+                                       ("the bag is near building 3", None)])
+def test_answers_to_the_cameras_question(text, want):
+    from chatsearch.agent.answers import camera_reply
+
+    got = camera_reply(text)
+    assert (got[0] if got else None) == want
+    if want == "no" and "see" in text:
+        assert short_reply(text) == ("unsure", "")  # to a question about a building it means "not sure"
+
+
+def test_undoing_a_cameras_reply_lets_the_robot_ask_it_again(rules, tmp_path):
+    log = SessionLog(tmp_path / "u.jsonl")
+    s = session(rules, log=log)
+    assert s.maybe_ask().kind == "cameras"
+    res = s.say("I can't see it on any camera")
+    assert res.reply == "no" and res.unseen and res.fused
+    assert s.maybe_ask().kind == "relation"
+    s.say("the bag is near building 3")  # answers the open question in a sentence of its own
+    s.undo()
+    gone = s.undo()
+    assert gone.unseen and None not in s.asked
+    assert s.maybe_ask().kind == "cameras"
+    log.close()
+    again = SearchSession.resume(tmp_path / "u.jsonl", *rules)
+    assert again.asked == s.asked and again.open_question == s.open_question
+    assert np.allclose(again.belief.posterior, s.belief.posterior)
+
+
 def test_an_ignored_question_lapses_and_a_sentence_answers_it(rules):
     s = session(rules)
     s.maybe_ask()
@@ -415,7 +446,7 @@ def test_chat_asks_and_fuses_a_reply(rules):
     ChatLoop(s, Console(file=out, width=120, no_color=True), steps_per_sentence=5).run_script(
         ["the bag is near building 3", "yes", "no", "where are you?"])
     text = out.getvalue()
-    assert "robot asks: Does any camera show the bag?" in text
+    assert "robot asks: Does any camera show the bag? (yes / no / not sure; asked first)" in text
     assert "understood: yes to 'Does any camera show the bag?': fused the bag is in a camera's view" in text
     assert "robot asks: Is the bag" in text and "understood: no to 'Is the bag" in text and "robot: I am" in text
     assert s.sentences[-1].reply and s.sentences[-1].observations[0].negated

@@ -62,6 +62,26 @@ def short_reply(text: str) -> tuple[str, str] | None:
     return None
 
 
+# to "Does any camera show the bag?": "I can't see it" means no camera does, "on camera 3" that one does
+_CAM_NO = re.compile(r"^(?:(?:no|nope|nah)\s+)?(?:i\s+)?(?:can't|cant|cannot|don't|dont|do not)\s+see(?:\s+it|\s+the\s+\w+)?"
+                     r"(?:\s+(?:anywhere|on\s+(?:any|the)\s+(?:cameras?|feeds?|screens?)))?$"
+                     r"|^(?:(?:no|nope|nah)\s+)?(?:none(?:\s+of\s+them)?|no\s+camera(?:\s+does|\s+shows\s+it)?"
+                     r"|not\s+on\s+any(?:\s+(?:cameras?|feeds?|screens?))?|nothing\s+on\s+the\s+(?:cameras?|feeds?|screens?))$")
+_CAM_YES = re.compile(r"\b(?:on|in)\s+(?:camera|cam|feed)\s*#?\d+\b|^(?:yes\s+)?(?:camera|cam)\s*#?\d+(?:\s+(?:does|shows\s+it|has\s+it))?$"
+                      r"|^(?:yes\s+)?i\s+(?:can\s+)?see\s+it(?:\s+on\s+(?:a|one)\s+(?:camera|feed|screen))?$")
+
+
+def camera_reply(text: str) -> tuple[str, str] | None:
+    """``short_reply`` for the question "Does any camera show the bag?": "I can't see it",
+    "none", "not on any camera" are no; "on camera 3", "I see it" are yes."""
+    t = " ".join(_FILLER.sub(" ", _norm(text)).split())
+    if _CAM_NO.match(t):
+        return "no", ""
+    if _CAM_YES.search(t):
+        return "yes", ""
+    return short_reply(text)
+
+
 _QWORD = re.compile(r"^(?:where|what|which|how|why|when|who|did|do|does|have|has|had|is|are|was|were|can|could|"
                     r"will|would|should|any)\b")
 
@@ -305,6 +325,11 @@ def camera_facts(x, target: str) -> list[str]:
     if getattr(x, "unseen", False):
         return [f"the {target} is in no camera's view"]
     return [f"the {target} is in a camera's view"] if getattr(x, "seen", False) else []
+
+
+def sentence_facts(x, target: str) -> list[str]:
+    """Everything a fused sentence or reply said: its observations, then what it said about the cameras."""
+    return [str(o) for o in x.observations] + camera_facts(x, target)
 
 
 def _told(s, about) -> str:

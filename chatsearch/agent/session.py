@@ -42,8 +42,8 @@ from chatsearch.sim.episode import GOAL_EVERY, POLICIES, STEP_LIMIT, World, need
 from chatsearch.sim.scenario import Scenario
 from chatsearch.vocab import Observation
 
-LOG_VERSION = 2
-READS_VERSIONS = (1, 2)  # version 1: the same records without question / reply / answer
+LOG_VERSION = 3
+READS_VERSIONS = (1, 2, 3)  # 1: without question / reply / answer records; 2: without the cameras question
 ASK_MODES = ("auto", "never")
 QUESTION_TTL = 30  # robot steps after which an unanswered question lapses (the operator ignored it)
 REPLIES = ("yes", "no", "unsure", "sentence", "ignored")
@@ -257,7 +257,7 @@ class SearchSession:
         self.seen_step = np.full(self.world.grid.shape, -1, dtype=np.int64)  # the last step the robot saw a cell
         self.seen_first = np.full(self.world.grid.shape, -1, dtype=np.int64)
         self.open_question = None  # agent.questions.Question: at most one at a time
-        self.asked: list[Observation] = []  # every question asked (never asked twice)
+        self.asked: list[Observation | None] = []  # every question asked (never twice; None: the cameras question)
 
     def header(self) -> dict:
         return {"type": "session", "version": LOG_VERSION, "scenario": self.scenario.to_dict(),
@@ -367,18 +367,18 @@ class SearchSession:
         command or remark is never fused; a correction replaces the last fused sentence."""
         from dataclasses import replace
 
-        from chatsearch.agent.answers import looks_like_question, short_reply
+        from chatsearch.agent.answers import camera_reply, looks_like_question, short_reply
 
         t0 = time.perf_counter()
         res = SayResult(text)
         q = self.open_question
-        short = short_reply(text) if q is not None else None
+        short = None if q is None else camera_reply(text) if q.observation is None else short_reply(text)
         if short is not None:  # resolved against the open question here, never by the parser
             kind, rest = short
             res.kind, res.reply, res.question = "reply", kind, q
             o = q.observation
             if o is None:  # "Does any camera show the bag?"
-                res.seen = kind == "yes"
+                res.seen = kind == "yes" and not self.cameras_told()
                 res.unseen = kind == "no" and not self.cameras_told()
             else:
                 res.observations = [] if kind == "unsure" else [o if kind == "yes" else
@@ -597,9 +597,17 @@ class SearchSession:
         """Drop the last fused sentence; the belief is recomputed from the rest."""
         if not self.sentences:
             return None
-        gone = self.sentences.pop()
-        self._recompute()
+        gone = self._drop_last()
         self._write({"type": "undo"})
+        return gone
+
+    def _drop_last(self) -> _Sentence:
+        """Take back the last fused sentence; a reply to the cameras question taken back makes
+        that question one the robot may ask again."""
+        gone = self.sentences.pop()
+        if gone.seen or gone.unseen:
+            self.asked = [o for o in self.asked if o is not None]
+        self._recompute()
         return gone
 
     def _recompute(self) -> None:
@@ -708,8 +716,7 @@ class SearchSession:
                     raise LogError(f"{path} line {n}: {e}; the log does not belong to this map") from None
             elif t == "undo":
                 if s.sentences:
-                    s.sentences.pop()
-                    s._recompute()
+                    s._drop_last()
             elif t == "reset":
                 s._clear()
             elif t == "question":

@@ -23,7 +23,7 @@ from chatsearch.sim.episode import ALL_MODES, ASK_MODES, POLICIES, STEP_LIMIT, W
 from chatsearch.sim.scenario import N_CAMERAS, random_scenario
 from chatsearch.world.regions import list_regions
 
-EXPERIMENT_VERSION = 8  # +1 whenever a result would change for the same config (8: the cameras question, asked first)
+EXPERIMENT_VERSION = 9  # +1 whenever a result would change for the same config (9: the cameras question, asked first, and camera_sees_target)
 
 
 @dataclass(frozen=True)

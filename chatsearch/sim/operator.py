@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from chatsearch.agent.answers import short_reply
+from chatsearch.agent.answers import camera_reply, short_reply
 from chatsearch.agent.questions import SCORES, QuestionChooser, seen_likelihood, unseen_likelihood
 from chatsearch.lab.crowd import Annotator, population, small_concave
 from chatsearch.ground.geometry import LandmarkFeatures
@@ -289,7 +289,7 @@ class Asker:
         self.open = None
         self.due = 0
         self.next_ask = 0
-        self.asked: list[Observation] = []
+        self.asked: list[Observation | None] = []  # None: the cameras question
         self.dialogue: list[dict] = []
         self.replies = {"yes": 0, "no": 0, "unsure": 0, "sentence": 0}
         self.camera_replies = {"yes": 0, "no": 0, "unsure": 0}  # of these, to "Does any camera show it?"
@@ -329,7 +329,7 @@ class Asker:
         truth = [] if kind == "unsure" or o is None else [
             o if kind == "yes" else Observation(o.target, o.relation, o.landmark, True)]
         text = render_reply(kind, o, self.op.reply_rng)
-        short = short_reply(text)
+        short = camera_reply(text) if o is None else short_reply(text)
         obs: list[Observation] = []
         chooser = self.chooser(world)
         if o is None:  # the cameras question: a short reply, read as the chat reads it

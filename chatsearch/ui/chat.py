@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.live import Live
 from rich.text import Text
 
-from chatsearch.agent.answers import camera_facts
+from chatsearch.agent.answers import camera_facts, sentence_facts
 from chatsearch.agent.session import Cancelled
 from chatsearch.errors import ChatsearchError
 from chatsearch.sim.episode import STEP_LIMIT
@@ -172,8 +172,8 @@ class ChatLoop:
         q = self.s.maybe_ask(force=force)
         if q is not None:
             unit = "bits" if q.score == "eig" else "steps"
-            self.con.print(Text(f"robot asks: {q.text} (yes / no / not sure; expected gain {q.gain:.2f} {unit})",
-                                style="bold magenta"))
+            why = "asked first" if q.kind == "cameras" else f"expected gain {q.gain:.2f} {unit}"
+            self.con.print(Text(f"robot asks: {q.text} (yes / no / not sure; {why})", style="bold magenta"))
         elif force and self.s.open_question is not None:
             self.con.print(f"robot is still waiting for an answer to: {self.s.open_question.text}")
         elif force:
@@ -318,7 +318,7 @@ class ChatLoop:
             else:
                 self.con.print(self.screen(heat=L, highlight=why_highlight(sent.observations),
                                            caption=f"likelihood of {sent.text!r}: "
-                                           + "; ".join(str(o) for o in sent.observations)))
+                                           + "; ".join(sentence_facts(sent, s.target))))
         elif cmd == "/reset":
             s.reset()
             self.announced.clear()

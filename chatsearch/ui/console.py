@@ -38,6 +38,7 @@ from types import SimpleNamespace
 from rich.console import Console
 from rich.text import Text
 
+from chatsearch.agent.answers import sentence_facts
 from chatsearch.errors import ChatsearchError, Interrupted
 from chatsearch.ui.chat import ChatLoop, clean_line
 from chatsearch.ui.complete import completion_phrases, line_history, make_completer
@@ -366,7 +367,7 @@ class ConsoleLoop(ChatLoop):
             else:
                 from chatsearch.ui.chat import why_highlight
 
-                cap = f"likelihood of {sent.text!r}: " + "; ".join(str(o) for o in sent.observations)
+                cap = f"likelihood of {sent.text!r}: " + "; ".join(sentence_facts(sent, self.s.target))
                 self.view = (L, cap, why_highlight(sent.observations))
                 self.con.print(f"the map shows the {cap}; the next line shows the belief again")
             return True

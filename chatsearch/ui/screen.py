@@ -16,6 +16,7 @@ from rich.text import Text
 
 import numpy as np
 
+from chatsearch.agent.answers import camera_facts
 from chatsearch.ui.mapview import MapView
 from chatsearch.ui.words import Describer, camera_feed
 
@@ -163,6 +164,8 @@ class SearchScreen:
             for o in s.last.observations:
                 out.append(Text(f"  {'NOT ' if o.negated else ''}{o.relation} {o.landmark} ({o.target})",
                                 style="green" if s.last.fused else "yellow"))
+            for fact in camera_facts(s.last, s.target):
+                out.append(Text(f"  {fact}", style="green" if s.last.fused else "yellow"))
             if s.last.error:
                 out.append(Text(f"  ! {s.last.error}", style="red"))
         for line in self.feed:
