@@ -312,6 +312,10 @@ def test_a_version_1_log_still_reads_and_bad_records_are_refused(rules, tmp_path
                                                  "observations": [], "fused": False}) + "\n")
     with pytest.raises(LogError, match="line 2: malformed reply record"):
         read_log(bad)
+    bad.write_text(lines[0] + "\n" + json.dumps({"type": "reply", "text": "yes", "reply": "yes", "observations": [],
+                                                 "fused": True, "seen": "yes"}) + "\n")
+    with pytest.raises(LogError, match="line 2: malformed reply record"):
+        read_log(bad)
 
 
 # -- the chooser ----------------------------------------------------------------------------

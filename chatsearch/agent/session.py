@@ -194,6 +194,11 @@ def _check_record(rec: dict, first: bool) -> None:
         if rec["reply"] not in REPLIES:
             raise ValueError(f"reply {rec['reply']!r} is not one of {', '.join(REPLIES)}")
         [Observation.from_dict(o) for o in _want(rec["observations"], list, "observations")]
+        for key in ("seen", "unseen"):
+            if key in rec:
+                _want(rec[key], bool, key)
+        if rec.get("seen") and rec.get("unseen"):
+            raise ValueError("a reply is seen or unseen, not both")
     elif rec["type"] == "answer":
         _want(rec["question"], str, "question"), _want(rec["text"], str, "text"), _want(rec["topic"], str, "topic")
     elif rec["type"] == "step":
