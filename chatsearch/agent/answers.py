@@ -320,11 +320,16 @@ def _belief(s, about) -> str:
     return "Most likely: " + "; ".join(f"{name}: {_pct(v)}" for name, v in top) + "."
 
 
+def camera_fact(target: str, seen: bool) -> str:
+    """The fact a reply about the cameras fuses, in words."""
+    return f"the {target} is in {'a' if seen else 'no'} camera's view"
+
+
 def camera_facts(x, target: str) -> list[str]:
     """What a fused reply said about the cameras (``x`` a fused sentence or a ``SayResult``)."""
     if getattr(x, "unseen", False):
-        return [f"the {target} is in no camera's view"]
-    return [f"the {target} is in a camera's view"] if getattr(x, "seen", False) else []
+        return [camera_fact(target, False)]
+    return [camera_fact(target, True)] if getattr(x, "seen", False) else []
 
 
 def sentence_facts(x, target: str) -> list[str]:

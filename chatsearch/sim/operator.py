@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from chatsearch.agent.answers import camera_reply, short_reply
+from chatsearch.agent.answers import camera_fact, camera_reply, short_reply
 from chatsearch.agent.questions import SCORES, QuestionChooser, seen_likelihood, unseen_likelihood
 from chatsearch.lab.crowd import Annotator, population, small_concave
 from chatsearch.ground.geometry import LandmarkFeatures
@@ -340,7 +340,7 @@ class Asker:
             if reply in ("yes", "no") and not chooser.unseen_fused:
                 f = seen_likelihood if reply == "yes" else unseen_likelihood
                 out = [f(world.camera_views, world.grid.shape)]
-                fused = [f"the {self.op.target} is in {'a' if reply == 'yes' else 'no'} camera's view"]
+                fused = [camera_fact(self.op.target, reply == "yes")]
                 chooser.unseen_fused = True  # what the cameras show is known: a "not sure" fuses nothing more
             if reply != kind:
                 self.parse_errors += 1
@@ -365,7 +365,7 @@ class Asker:
         if short is not None and short[0] == "unsure" and not chooser.unseen_fused:
             out.append(unseen_likelihood(world.camera_views, world.grid.shape))  # (questions.py docstring)
             chooser.unseen_fused = True
-            fused.append(f"the {o.target} is in no camera's view")
+            fused.append(camera_fact(o.target, False))
         self.dialogue.append({"step": q.step, "answered": step, "question": q.text, "gain": round(q.gain, 4),
                               "answer": text, "reply": short[0] if short else "sentence", "fused": fused})
         return out

@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.live import Live
 from rich.text import Text
 
-from chatsearch.agent.answers import camera_facts, sentence_facts
+from chatsearch.agent.answers import sentence_facts
 from chatsearch.agent.session import Cancelled
 from chatsearch.errors import ChatsearchError
 from chatsearch.sim.episode import STEP_LIMIT
@@ -184,7 +184,7 @@ class ChatLoop:
         if res.error:
             self.con.print(Text(f"  ! {res.error.rstrip('.')}; nothing fused", style="red"))
         elif res.observations or res.fused:
-            facts = "; ".join([str(o) for o in res.observations] + camera_facts(res, self.s.target))
+            facts = "; ".join(sentence_facts(res, self.s.target))
             self.con.print(Text(f"  understood: {res.reply} to {q.text!r}: fused {facts}", style="green"))
             self.con.print(f"  fused in {res.seconds * 1000:.0f} ms; {self.belief_brief(True)}")
             self.move(self.k)
