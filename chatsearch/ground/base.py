@@ -48,6 +48,34 @@ def building_for(grounder: str, m: Map, name: str) -> Building:
         raise KindNotSupported(grounder, e.name, e.kind, e.landmark_id) from None
 
 
+#: the shipped weights file of each learned grounder (in ``paths.models_dir()``)
+WEIGHT_FILES = {"fplgn": "fplgn.safetensors", "clgn": "clgn.safetensors",
+                "fplgn_stage3only": "fplgn_stage3only.safetensors"}
+
+
+def weights_kinds(name: str, path=None) -> tuple[str, ...] | None:
+    """The kinds of landmark the weights of learned grounder ``name`` (its shipped file, or
+    ``path``) were trained on, read from the file's header alone (no torch); weights without the
+    entry take buildings only; None when there is no such file or its header cannot be read."""
+    import json
+    import struct
+    from pathlib import Path
+
+    from chatsearch.paths import models_dir
+
+    if path is None and name not in WEIGHT_FILES:
+        return None
+    path = Path(path) if path else models_dir() / WEIGHT_FILES[name]
+    try:
+        with path.open("rb") as f:
+            (n,) = struct.unpack("<Q", f.read(8))
+            header = json.loads(f.read(n))
+        meta = json.loads(header.get("__metadata__", {}).get("chatsearch", "{}"))
+    except (OSError, ValueError, struct.error):
+        return None
+    return tuple(meta.get("kinds", ("building",)))
+
+
 def grounds_kind(g, kind: str) -> bool:
     """Whether grounder ``g`` takes landmarks of ``kind``: its ``kinds`` where it declares them,
     else every kind (one that does not raises ``KindNotSupported`` when asked)."""

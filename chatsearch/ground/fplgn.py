@@ -30,16 +30,17 @@ import torch  # noqa: E402
 from torchvision.ops import roi_align  # noqa: E402
 
 from chatsearch.cache import MapLRU
-from chatsearch.errors import ChatsearchError, Interrupted
-from chatsearch.ground.base import GrounderUnavailable, building_for, clip
+from chatsearch.errors import ChatsearchError, Interrupted, KindNotSupported
+from chatsearch.ground.base import WEIGHT_FILES, GrounderUnavailable, building_for, clip
 from chatsearch.ground.lgn import LGN, LGNConfig, RoIPooler, build_lgn
+from chatsearch.ground.semantics import check_relation, relations_for
 from chatsearch.ground.dihedral import dihedral_points, dihedral_relation_index, dihedral_window
 from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
 from chatsearch.paths import models_dir
 from chatsearch.vocab import RELATIONS, Observation
 from chatsearch.world.types import Grid, Map
 
-WEIGHTS = {"fplgn": "fplgn.safetensors", "clgn": "clgn.safetensors"}
+WEIGHTS = {k: WEIGHT_FILES[k] for k in ("fplgn", "clgn")}
 MIN_MAP_M = 40.0
 #: points per map-embedding batch, rows per head batch: large enough that the threads wake
 #: seldom, small enough that the transient buffers (a few MB) are reused rather than mapped
@@ -246,7 +247,9 @@ class LGNGrounder:
     """A trained FP-LGN or C-LGN as a grounder (CPU, eval mode, no gradients), averaging its
     logits over ``views`` dihedral views (1: the map as it is)."""
 
-    kinds = ("building",)  #: another kind raises ``KindNotSupported``
+    #: the kinds of landmark it grounds: those its weights were trained on (``meta["kinds"]``;
+    #: weights without the entry know buildings only); another kind raises ``KindNotSupported``
+    kinds: tuple[str, ...] = ("building",)
     CACHE_PYRAMIDS = 16
     CACHE_GRIDS = 2
     #: bytes of finished likelihood grids kept (one per landmark and relation, float32: within a
@@ -259,6 +262,7 @@ class LGNGrounder:
             raise ValueError(f"views must be 1, 2, 4 or 8, not {views}")
         self.net, self.meta = net, meta or {}
         self.name = net.cfg.arch
+        self.kinds = tuple(self.meta.get("kinds", ("building",)))
         self.views = DIHEDRAL_VIEWS[:views]
 
         self._rel = [dihedral_relation_index(k, mi) for k, mi in self.views]
@@ -295,11 +299,25 @@ class LGNGrounder:
                               f"(trained on ~200 m regions; needs at least {MIN_MAP_M:.0f} m a side); "
                               "use --grounder expert")
 
+    def _landmark(self, m: Map, name: str, relation: str | None = None):
+        """The landmark ``name`` names on ``m`` (a building only, unless the weights know other
+        kinds: ``KindNotSupported``); with ``relation``, ``RelationNotApplicable`` where it means
+        nothing for that landmark."""
+        if self.kinds == ("building",):
+            lm = building_for(self.name, m, name)
+        else:
+            lm = m.landmark(name)
+            if lm.kind not in self.kinds:
+                raise KindNotSupported(self.name, name, lm.kind, lm.id)
+        if relation is not None and lm.kind != "building":
+            check_relation(relation, m, lm)
+        return lm
+
     @torch.no_grad()
     def _pyramids(self, m: Map, landmark: str) -> _Landmark:
         """The landmark's window, the pyramid of every view (one backbone pass over the views as a
         batch) and the query-independent encoder parts; cached per (map, landmark)."""
-        b = building_for(self.name, m, landmark)
+        b = self._landmark(m, landmark)
 
         def make():
             self._check(m)
@@ -380,7 +398,7 @@ class LGNGrounder:
         return self._grid_cache.get(m, (landmark, grid), make)
 
     def likelihood(self, obs: Observation, m: Map, grid: Grid) -> np.ndarray:
-        b = building_for(self.name, m, obs.landmark)
+        b = self._landmark(m, obs.landmark, obs.relation)
 
         def make():
             return self._head(self._grid_pre(m, b.id, grid), obs.relation).reshape(grid.shape).astype(np.float32)
@@ -392,23 +410,24 @@ class LGNGrounder:
         the map encoder, then the head per relation), so that each later ``likelihood`` about it
         is a cache lookup. ``should_stop()`` true between batches stops it (``Interrupted``),
         keeping what is finished."""
-        b = building_for(self.name, m, landmark)
+        b = self._landmark(m, landmark)
         self._grid_pre(m, b.id, grid, should_stop)
-        for r in RELATIONS:
+        for r in relations_for(m, b):
             if should_stop is not None and should_stop():
                 raise Interrupted(f"grounding {landmark} was interrupted")
             self.likelihood(Observation("target", r, b.id), m, grid)
 
     def holds(self, m: Map, grid: Grid, landmark: str) -> bool:
         """Whether every relation's likelihood about ``landmark`` on ``grid`` is kept."""
-        b = building_for(self.name, m, landmark)
-        return all((m, (b.id, grid, r)) in self._lik_cache for r in RELATIONS)
+        b = self._landmark(m, landmark)
+        return all((m, (b.id, grid, r)) in self._lik_cache for r in relations_for(m, b))
 
     def capacity(self, grid: Grid) -> int:
         """How many landmarks' likelihoods (every relation) the cache keeps on ``grid``."""
         return max(1, self.CACHE_LIKELIHOOD_BYTES // (len(RELATIONS) * 4 * grid.shape[0] * grid.shape[1]))
 
     def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
+        self._landmark(m, landmark, relation)
         return self._head(self._map_pre(m, landmark, np.asarray(x, float), np.asarray(y, float)), relation)
 
     def likelihood_many(self, relations, landmark: str, m: Map, x, y) -> np.ndarray:

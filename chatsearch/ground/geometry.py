@@ -28,7 +28,7 @@ import numpy as np
 import shapely
 import shapely.ops
 
-from chatsearch.world.raster import front_road, grid_boundary_distance
+from chatsearch.world.raster import POINT_RADIUS_M, front_road, grid_boundary_distance, landmark_footprint
 from chatsearch.world.types import Building, Map, Street
 
 COMPASS = {"north of": (0.0, 1.0), "south of": (0.0, -1.0), "east of": (1.0, 0.0), "west of": (-1.0, 0.0)}
@@ -218,8 +218,8 @@ class LandmarkFeatures:
 
 
 # --- streets, intersections and places -------------------------------------------------------
-#: The footprint of a point landmark (an intersection, a place): a disc of this radius, metres.
-POINT_RADIUS_M = 5.0
+#: The footprint of a point landmark (an intersection, a place): a disc of ``POINT_RADIUS_M``
+#: metres (``chatsearch.world.raster``, where the learned grounders' input is drawn from it too).
 #: Metres beside a street's carriageway that count as "at" (on) it: its pavement. A literature
 #: value, not fitted: 3 m, an urban sidewalk (FHWA's pedestrian course: 1.5 m at the least, 2.4 m
 #: in shopping districts; urban design guides ask 3 m, 10 ft).
@@ -283,7 +283,7 @@ class PointFeatures(LandmarkFeatures):
 
     @staticmethod
     def footprint_of(landmark, hull: bool = False):
-        return shapely.union_all(shapely.buffer(shapely.get_parts(landmark.geometry), POINT_RADIUS_M, quad_segs=8))
+        return landmark_footprint(landmark)
 
     @cached_property
     def street(self):

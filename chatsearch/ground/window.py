@@ -6,26 +6,63 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from chatsearch.ground.geometry import LandmarkFeatures, _unit
+from chatsearch.ground.geometry import COMPASS, _unit, features, line_segments
 from chatsearch.ground.lgn import LGNConfig
 from chatsearch.world.raster import DISTANCE_CLIP, DISTANCE_SCALE_M, distance_channels, rasterize, reference_channels
 from chatsearch.world.types import Grid, Map
 
 
+def _centre(m: Map, landmark: str):
+    """The window's centre: a building's footprint centroid, another kind's geometry centroid
+    (for a street, of its centre lines)."""
+    lm = m.landmark(landmark)
+    return shapely.centroid(lm.footprint if lm.kind == "building" else lm.geometry)
+
+
 def landmark_window(m: Map, landmark: str, cfg: LGNConfig) -> Grid:
     """The network's input grid: ``window_px`` cells of ``cell_m`` centred on the landmark's centroid."""
-    c = shapely.centroid(m.building(landmark).footprint)
+    c = _centre(m, landmark)
     half = cfg.window_px * cfg.cell_m / 2.0
     return Grid((c.x - half, c.y - half), cfg.cell_m, (cfg.window_px, cfg.window_px))
+
+
+def street_normal(m: Map, street) -> np.ndarray:
+    """A street's facing direction: the unit normal of its length-weighted principal course,
+    turned towards the nearest building's side (the way the window turns with the map; north
+    on a map without buildings)."""
+    A, B = line_segments(street.geometry)
+    d = B - A
+    # principal direction of the segments (sign-free): the leading eigenvector of sum(d d^T) / |d|
+    w = 1.0 / np.maximum(np.hypot(*d.T), 1e-9)
+    C = (d * w[:, None]).T @ d
+    s = np.linalg.eigh(C)[1][:, -1]
+    n = np.array([-s[1], s[0]])
+    c = shapely.centroid(street.geometry)
+    if m.buildings:
+        blds = np.asarray([b.footprint for b in m.buildings], dtype=object)
+        nb = m.buildings[int(np.argmin(shapely.distance(blds, c)))].footprint
+        p = shapely.get_coordinates(shapely.shortest_line(c, nb))[-1]
+        side = (p - np.array([c.x, c.y])) @ n
+    else:
+        side = n[1]
+    return -n if side < 0 else n
 
 
 def landmark_axes(m: Map, landmark: str) -> np.ndarray:
     """float64 [2, 2]: the unit directions the landmark faces: its **entrance side** (the mean
     outward wall normal at its own entrances; the street side where it has none) and its
     **street side** (towards the nearest point of its front road; south on a map without
-    roads) — the two readings of "in front of" in ``chatsearch.ground.geometry``."""
-    b = m.building(landmark)
-    f = LandmarkFeatures(m, b, np.zeros(0), np.zeros(0))
+    roads) — the two readings of "in front of" in ``chatsearch.ground.geometry``. A street faces
+    ``street_normal`` both ways; an intersection or place its front (the side facing its
+    nearest street, ``PointFeatures.front``) both ways."""
+    b = m.landmark(landmark)
+    if b.kind == "street":
+        n = street_normal(m, b)
+        return np.stack([n, n])
+    f = features(m, b, np.zeros(0), np.zeros(0))
+    if b.kind != "building":
+        n = _unit(f.front("street").normals[0])
+        return np.stack([n, n])
     # -unit(-mean) rather than unit(mean): the same direction, except that when the normals cancel
     # (entrances on opposite walls) "behind" (the negative side) is the simulator's fallback face
     entrance = -_unit(-f.front("entrance").normals.mean(axis=0))
@@ -38,7 +75,7 @@ def pose_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
     measured from the landmark's centroid (metres / ``DISTANCE_SCALE_M``, clipped to
     +-``DISTANCE_CLIP``). With them, "in front of" and "behind" are a matter of sign near the
     landmark instead of a direction the network must infer from the whole window."""
-    c = shapely.centroid(m.building(landmark).footprint)
+    c = _centre(m, landmark)
     X, Y = grid.centers()
     dx, dy = X - c.x, Y - c.y
     out = np.empty((4,) + grid.shape, dtype=np.float32)
@@ -65,7 +102,13 @@ def facing_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
     from chatsearch.ground.semantics import directional_uv
 
     X, Y = grid.centers()
-    f = LandmarkFeatures(m, m.building(landmark), X, Y)
+    lm = m.landmark(landmark)
+    f = features(m, lm, X, Y)
+    if lm.kind == "street":  # no entrances and no front: the faces its ``street_normal`` makes
+        u, v = f.face_uv(street_normal(m, lm))
+        out = np.stack([u, v, u, v, f.face_uv(-street_normal(m, lm))[0]]).reshape((5,) + grid.shape).astype(np.float32)
+        np.clip(out / DISTANCE_SCALE_M, -DISTANCE_CLIP, DISTANCE_CLIP, out=out)
+        return out
     (u_s, v_s), = directional_uv("in front of", f, "street")
     (u_across, _), = directional_uv("across from", f, "entrance")
     cones = np.array(directional_uv("in front of", f, "entrance"))  # [K, 2, N], one per entrance
@@ -83,10 +126,8 @@ def compass_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
     (the (u, v) of the compass relations in ``chatsearch.ground.semantics``; metres /
     ``DISTANCE_SCALE_M``, clipped to +-``DISTANCE_CLIP``). These name map directions, so a turn
     or flip of the window moves them between channels (``COMPASS_CHANNELS``)."""
-    from chatsearch.ground.geometry import COMPASS
-
     X, Y = grid.centers()
-    f = LandmarkFeatures(m, m.building(landmark), X, Y)
+    f = features(m, m.landmark(landmark), X, Y)
     uv = {r: f.face_uv(COMPASS[r]) for r in ("north of", "east of", "south of", "west of")}
     out = np.stack([uv["north of"][0], uv["east of"][0], uv["south of"][0], uv["west of"][0],
                     uv["north of"][1], uv["east of"][1]]).reshape((6,) + grid.shape).astype(np.float32)

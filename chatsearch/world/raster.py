@@ -105,6 +105,30 @@ def grid_boundary_distance(xs: np.ndarray, ys: np.ndarray, geom) -> np.ndarray:
     return np.sqrt(best, dtype=np.float32).astype(np.float64)
 
 
+#: The footprint of a point landmark (an intersection, a place): a disc of this radius, metres.
+POINT_RADIUS_M = 5.0
+
+
+def landmark_footprint(lm):
+    """The area a landmark of any kind covers: a building's footprint, a street's carriageway
+    (its centre lines widened by half its width each side), a disc of ``POINT_RADIUS_M`` round
+    each point of an intersection or place."""
+    if lm.kind == "building":
+        return lm.footprint
+    if lm.kind == "street":
+        return shapely.buffer(lm.geometry, lm.width / 2.0, quad_segs=8)
+    return shapely.union_all(shapely.buffer(shapely.get_parts(lm.geometry), POINT_RADIUS_M, quad_segs=8))
+
+
+def _footprint(m: Map, reference: str):
+    key = ("footprint", reference)
+    if key not in m._cache:
+        fp = landmark_footprint(m.landmark(reference))
+        shapely.prepare(fp)
+        m._cache[key] = fp
+    return m._cache[key]
+
+
 DISTANCE_SCALE_M = 32.0
 DISTANCE_CLIP = 4.0
 
@@ -117,9 +141,8 @@ def distance_channels(m: Map, reference: str, grid: Grid, binary: np.ndarray | N
     from scipy.ndimage import distance_transform_edt
 
     binary = rasterize(m, reference, grid) if binary is None else binary
-    ref = m.building(reference)
     out = np.empty((4,) + grid.shape, dtype=np.float32)
-    d = grid_boundary_distance(grid.xs(), grid.ys(), ref.footprint)
+    d = grid_boundary_distance(grid.xs(), grid.ys(), _footprint(m, reference))
     out[0] = np.where(binary[0] > 0, -d, d)
     big = DISTANCE_CLIP * DISTANCE_SCALE_M
     for k, ch in enumerate(binary[1:4], start=1):
@@ -129,14 +152,14 @@ def distance_channels(m: Map, reference: str, grid: Grid, binary: np.ndarray | N
 
 
 def front_road(m: Map, building) -> "Road | None":
-    """The road whose centre line comes nearest ``building``'s footprint (its street side), or
-    None on a map without roads."""
-    key = ("front_road", building.id)
+    """The road whose centre line comes nearest ``building``'s footprint (its street side; for an
+    intersection or place, its geometry), or None on a map without roads."""
+    key = ("front_road", building.id) if building.kind == "building" else ("front_road", building.kind, building.id)
     if key not in m._cache:
         if not m.roads:
             m._cache[key] = None
         else:
-            d = shapely.distance(np.asarray([r.centerline for r in m.roads], dtype=object), building.footprint)
+            d = shapely.distance(np.asarray([r.centerline for r in m.roads], dtype=object), building.geometry)
             m._cache[key] = m.roads[int(np.argmin(d))]
     return m._cache[key]
 
@@ -147,29 +170,38 @@ def reference_channels(m: Map, reference: str, grid: Grid) -> np.ndarray:
     line of its front road (``front_road``); ``DISTANCE_CLIP`` everywhere when it has none.
 
     The map-wide channels cannot say which entrance or street belongs to the landmark; these two
-    can, which is what "in front of", "behind" and "across from" hinge on."""
-    ref = m.building(reference)
+    can, which is what "in front of", "behind" and "across from" hinge on. Only a building has
+    entrances; a street's own road is its centre lines; an intersection's or place's, the road
+    nearest its point."""
+    ref = m.landmark(reference)
     X, Y = grid.centers()
     out = np.full((2,) + grid.shape, DISTANCE_CLIP * DISTANCE_SCALE_M, dtype=np.float32)
-    if ref.entrances:
+    if ref.kind == "building" and ref.entrances:
         E = np.asarray(ref.entrances, dtype=np.float64)
         d2 = np.min((X[None] - E[:, 0, None, None]) ** 2 + (Y[None] - E[:, 1, None, None]) ** 2, axis=0)
         out[0] = np.sqrt(d2)
-    road = front_road(m, ref)
+    road = ref.geometry if ref.kind == "street" else getattr(front_road(m, ref), "centerline", None)
     if road is not None:
-        out[1] = shapely.distance(road.centerline, shapely.points(X.ravel(), Y.ravel())).reshape(grid.shape)
+        out[1] = shapely.distance(road, shapely.points(X.ravel(), Y.ravel())).reshape(grid.shape)
     np.clip(out / DISTANCE_SCALE_M, 0.0, DISTANCE_CLIP, out=out)
     return out
 
 
 def rasterize(m: Map, reference: str, grid: Grid) -> np.ndarray:
-    """float32 [4, H, W]: ``CHANNELS`` for reference landmark ``reference`` (id or OSM name)."""
-    ref = m.building(reference)
-    k = 1 + next(i for i, b in enumerate(m.buildings) if b.id == ref.id)
+    """float32 [4, H, W]: ``CHANNELS`` for reference landmark ``reference`` (id or name, any
+    kind: the reference channel is its ``landmark_footprint``; for a street, intersection or
+    place every building is an other building)."""
+    ref = m.landmark(reference)
     idx = building_index(m, grid)
     out = np.empty((4,) + grid.shape, dtype=np.float32)
-    np.equal(idx, k, out=out[0], casting="unsafe")
-    np.greater(idx, 0, out=out[1], casting="unsafe")
-    out[1] -= out[0]
+    if ref.kind == "building":
+        k = 1 + next(i for i, b in enumerate(m.buildings) if b.id == ref.id)
+        np.equal(idx, k, out=out[0], casting="unsafe")
+        np.greater(idx, 0, out=out[1], casting="unsafe")
+        out[1] -= out[0]
+    else:
+        X, Y = grid.centers()
+        out[0] = shapely.contains_xy(_footprint(m, ref.id), X, Y)
+        np.greater(idx, 0, out=out[1], casting="unsafe")
     out[2:] = static_layers(m, grid)
     return out
