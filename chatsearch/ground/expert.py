@@ -4,9 +4,10 @@ fitted its expert model. The expert reads "in front of" as the entrance side (th
 for buildings without entrances) and uses each building's silhouette.
 
 It grounds every kind of landmark (``Map.landmark``): streets from their carriageway,
-intersections and places from a small disc round their point(s) (``geometry.features``), with
-the buildings' fitted parameters; a relation that means nothing for the kind ("inside" a street)
-raises ``RelationNotApplicable`` (``semantics.check_relation``).
+intersections and places from a small disc round their point(s) (``geometry.features``), each
+kind with its own parameters where they were fitted (``kind_params``, by maximum likelihood on
+judgements about that kind: ``fit_kinds``), else the buildings'; a relation that means nothing
+for the kind ("inside" a street) raises ``RelationNotApplicable`` (``semantics.check_relation``).
 """
 
 from __future__ import annotations
@@ -45,15 +46,27 @@ class ExpertGrounder:
     #: landmarks whose grid features stay cached (about 1 MB each on a 200 m map at 1 m cells)
     CACHE_LANDMARKS = 64
 
-    def __init__(self, params: dict[str, np.ndarray] | None = None, source: str = "literature defaults"):
+    def __init__(self, params: dict[str, np.ndarray] | None = None, source: str = "literature defaults",
+                 kind_params: dict[str, dict[str, np.ndarray]] | None = None):
+        """``params``: the buildings' parameters (every relation); ``kind_params``: per other kind
+        of landmark, the relations fitted for it (the rest fall back to the buildings')."""
         self.params = {r: np.asarray(v, float) for r, v in (params or default_params()).items()}
+        self.kind_params = {k: {r: np.asarray(v, float) for r, v in ps.items()} for k, ps in (kind_params or {}).items()}
         self.source = source
         self._features = MapLRU(self.CACHE_LANDMARKS)
 
     def fingerprint(self) -> dict:
         """What changes this grounder's answers: its parameters."""
-        blob = json.dumps({r: [round(float(v), 12) for v in self.params[r]] for r in RELATIONS}, sort_keys=True)
+        rnd = lambda ps: {r: [round(float(v), 12) for v in ps[r]] for r in sorted(ps)}  # noqa: E731
+        d = rnd(self.params)
+        if self.kind_params:
+            d["kinds"] = {k: rnd(ps) for k, ps in sorted(self.kind_params.items())}
+        blob = json.dumps(d, sort_keys=True)
         return {"params": hashlib.sha256(blob.encode()).hexdigest()[:16]}
+
+    def params_for(self, kind: str, relation: str) -> np.ndarray:
+        """The parameters of ``relation`` for a landmark of ``kind``: its own if fitted, else the buildings'."""
+        return self.kind_params.get(kind, {}).get(relation, self.params[relation])
 
     @property
     def fitted(self) -> bool:
@@ -63,17 +76,20 @@ class ExpertGrounder:
         lm = m.landmark(obs.landmark)
         check_relation(obs.relation, m, lm)
         f = self._features.get(m, (lm.kind, lm.id, grid), lambda: features_on_grid(m, lm, grid))
-        return clip(field(obs.relation, f, self.params[obs.relation])).reshape(grid.shape)
+        return clip(field(obs.relation, f, self.params_for(lm.kind, obs.relation))).reshape(grid.shape)
 
     def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
         lm = m.landmark(landmark)
         check_relation(relation, m, lm)
-        return clip(field(relation, features(m, lm, x, y), self.params[relation]))
+        return clip(field(relation, features(m, lm, x, y), self.params_for(lm.kind, relation)))
 
     # --- persistence ----------------------------------------------------------------------
     def save(self, path: Path, meta: dict | None = None) -> None:
-        out = {"relations": {r: dict(zip(SPECS[r].names, map(float, self.params[r]))) for r in RELATIONS},
-               "source": self.source, **(meta or {})}
+        named = lambda ps: {r: dict(zip(SPECS[r].names, map(float, ps[r]))) for r in RELATIONS if r in ps}  # noqa: E731
+        out = {"relations": named(self.params), "source": self.source}
+        if self.kind_params:
+            out["kinds"] = {k: named(ps) for k, ps in self.kind_params.items()}
+        out.update(meta or {})
         path.write_text(json.dumps(out, indent=1) + "\n")
 
     @classmethod
@@ -82,13 +98,15 @@ class ExpertGrounder:
         try:
             data = json.loads(path.read_text())
             params = {r: np.array([data["relations"][r][n] for n in SPECS[r].names]) for r in RELATIONS}
+            kinds = {k: {r: np.array([v[n] for n in SPECS[r].names]) for r, v in ps.items()}
+                     for k, ps in data.get("kinds", {}).items()}
         except FileNotFoundError:
             raise ChatsearchError(f"{path}: no fitted expert parameters; make them with "
                                   "`chatsearch train --arch expert`") from None
         except (ValueError, KeyError, TypeError) as e:  # ValueError: JSONDecodeError, UnicodeDecodeError
             raise ChatsearchError(f"{path}: corrupt expert parameters ({e!r}); regenerate with "
                                   "`chatsearch train --arch expert`") from None
-        return cls(params, source=str(data.get("source", path.name)))
+        return cls(params, source=str(data.get("source", path.name)), kind_params=kinds)
 
 
 def make(params_file: str | None = None) -> ExpertGrounder:
@@ -139,16 +157,42 @@ def fit_expert(crowd, maps: Callable[[str], Map] | None = None, restarts: int = 
     training NLL per relation. ``crowd`` is a ``chatsearch.lab.data.CrowdData`` (or anything
     with its ``groups()``, ``x``, ``y`` and ``label``); ``maps`` resolves its region names
     (default: the bundled regions)."""
-    if maps is None:
-        from chatsearch.world.regions import load_region as maps
-    groups: dict[str, list] = {r: [] for r in RELATIONS}
-    for (region, landmark, rel), idx in crowd.groups():
-        m = maps(region)
-        f = LandmarkFeatures(m, m.building(landmark), crowd.x[idx], crowd.y[idx])
-        groups[rel].append((f, crowd.label[idx].astype(float), np.ones(len(idx))))
+    groups = _groups(crowd, maps)
     params, train_nll = {}, {}
     for k, rel in enumerate(RELATIONS):
-        params[rel], train_nll[rel] = fit_relation(rel, groups[rel], restarts=restarts, seed=seed)
+        params[rel], train_nll[rel] = fit_relation(rel, groups.get(("building", rel), []), restarts=restarts, seed=seed)
         if progress:
             progress("fit expert", k + 1, len(RELATIONS))
     return ExpertGrounder(params, source="fitted by maximum likelihood on the simulated crowd's training regions"), train_nll
+
+
+def _groups(crowd, maps) -> dict[tuple[str, str], list]:
+    """(kind, relation) -> [(features, labels, ones)] per (region, landmark) of ``crowd``."""
+    if maps is None:
+        from chatsearch.world.regions import load_region as maps
+    groups: dict[tuple[str, str], list] = {}
+    for (region, landmark, rel), idx in crowd.groups():
+        m = maps(region)
+        lm = m.landmark(landmark)
+        f = features(m, lm, crowd.x[idx], crowd.y[idx])
+        groups.setdefault((lm.kind, rel), []).append((f, crowd.label[idx].astype(float), np.ones(len(idx))))
+    return groups
+
+
+def fit_kinds(crowd, maps: Callable[[str], Map] | None = None, restarts: int = 3, seed: int = 0,
+              init: dict[str, np.ndarray] | None = None, progress: Callable[[str, int, int], None] | None = None
+              ) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, dict[str, float]]]:
+    """Maximum-likelihood parameters, per kind of landmark other than buildings and per relation
+    judged about it in ``crowd``, each fit started from ``init`` (the buildings' parameters;
+    default the literature defaults) and ``restarts - 1`` random starts; also the training NLL.
+    Returns ({kind: {relation: params}}, {kind: {relation: nll}})."""
+    groups = {k: g for k, g in _groups(crowd, maps).items() if k[0] != "building"}
+    params: dict[str, dict] = {}
+    nll: dict[str, dict] = {}
+    for n, (kind, rel) in enumerate(sorted(groups, key=lambda k: (k[0], RELATIONS.index(k[1])))):
+        x0 = None if init is None else init[rel]
+        p, v = fit_relation(rel, groups[(kind, rel)], init=x0, restarts=restarts, seed=seed)
+        params.setdefault(kind, {})[rel], nll.setdefault(kind, {})[rel] = p, v
+        if progress:
+            progress("fit kinds", n + 1, len(groups))
+    return params, nll
