@@ -118,7 +118,7 @@ def test_stage1_hard_labels_are_the_expert_boundary():
     for i in range(0, len(s), 37):
         m = resolve_map(s.maps[s.map_idx[i]])
         rel = RELATIONS[s.relation[i]]
-        p = ex.likelihood_at(rel, f"building {s.landmark[i]}", m, np.array([s.x[i]]), np.array([s.y[i]]))[0]
+        p = ex.likelihood_at(rel, s.landmark[i], m, np.array([s.x[i]]), np.array([s.y[i]]))[0]
         assert int(p > 0.5) == s.pos[i]
 
 
@@ -137,12 +137,12 @@ def test_synthetic_stage_on_a_training_region_labels_every_building():
     assert s.maps == [train[0], "procedural:3"]
     region = load_region(train[0])
     on_region = s.map_idx == 0
-    assert set(s.landmark[on_region]) == {b.number for b in region.buildings}
+    assert set(s.landmark[on_region]) == {b.id for b in region.buildings}
     # the same density of points per landmark as on a procedural map (8 per relation over 4 landmarks)
     assert on_region.sum() == len(RELATIONS) * round(8 * len(region.buildings) / 4)
     ex = ExpertGrounder()
     for i in np.flatnonzero(on_region)[::29]:
-        p = ex.likelihood_at(RELATIONS[s.relation[i]], f"building {s.landmark[i]}", region, s.x[i:i + 1], s.y[i:i + 1])
+        p = ex.likelihood_at(RELATIONS[s.relation[i]], s.landmark[i], region, s.x[i:i + 1], s.y[i:i + 1])
         assert int(p[0] > 0.5) == s.pos[i]
 
 
@@ -236,12 +236,12 @@ def test_dihedral_image_equals_rasterising_the_turned_map():
 
     cfg = LGNConfig()
     ps = synthetic_stage(1, [5, 7], 6, landmarks_per_map=2)
-    keys = np.unique(ps.map_idx.astype(np.int64) * 100_000 + ps.landmark)
+    keys = sorted(set(zip(ps.map_idx.tolist(), ps.landmark.tolist())), key=lambda k: (k[0], int(k[1].split()[1])))
     # where a landmark's entrance normals cancel, its facing is a convention, not a direction
     clear = []
-    for key in keys:
-        m = resolve_map(ps.maps[int(key // 100_000)])
-        b = m.building(f"building {int(key % 100_000)}")
+    for mi, lm in keys:
+        m = resolve_map(ps.maps[mi])
+        b = m.building(lm)
         f = LandmarkFeatures(m, b, np.zeros(0), np.zeros(0))
         clear.append(np.hypot(*f.front("entrance").normals.mean(axis=0)) > 0.3)
     assert any(clear)

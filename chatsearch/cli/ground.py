@@ -26,6 +26,18 @@ def _data(args) -> int:
     crowd = "SIMULATED crowd" + (" B" if meta.get("crowd_model") == "b" else "")
     print(f"  stage 3 ({crowd}, {len(meta['train_regions'])} regions): {len(tr)} judgements")
     print(f"  test    ({crowd}, {len(meta['test_regions'])} held-out regions): {len(te)} judgements")
+    if args.kinds:
+        from chatsearch.lab.data import build_kinds
+
+        with RichProgress() as prog:
+            build_kinds(paths, data_config(args), force=args.force, progress=prog)
+        ktr, kte = load_crowd_csv(paths.kinds_train), load_crowd_csv(paths.kinds_test)
+        k1, k2 = PointSet.load(paths.kinds_stage1), PointSet.load(paths.kinds_stage2)
+        towns = lambda ps: sum(k.startswith("named:") for k in ps.maps)  # noqa: E731
+        print(f"  streets, intersections, places: stage 1 {len(k1)} points, stage 2 {len(k2)} points, each on "
+              f"{towns(k1)} towns with named streets and {len(k1.maps) - towns(k1)} training regions")
+        print(f"  streets, intersections, places ({crowd}): {len(ktr)} judgements on the training regions, "
+              f"{len(kte)} on the held-out ones")
     return 0
 
 
@@ -41,8 +53,18 @@ def _evaluate(args) -> int:
                               "(leave one of them out)")
     nll_out = check_nll_path(args.nll) if args.nll else None  # every file checked before any long work
     added = load_added(args.add or [], taken=set(registry.names("grounder")), views=args.views)
-    crowd_file = args.crowd or build_data(args).crowd_test
+    if args.kinds and args.crowd:
+        raise ChatsearchError("--kinds scores the simulated crowd's judgements about every kind of landmark; "
+                              "a --crowd FILE is scored on the kinds it holds (leave one of them out)")
+    paths = None if args.crowd else build_data(args)
+    crowd_file = args.crowd or paths.crowd_test
     crowd = load_crowd_csv(crowd_file)
+    if args.kinds:
+        from chatsearch.lab.data import CrowdData, build_kinds
+
+        with RichProgress() as prog:
+            build_kinds(paths, data_config(args), progress=prog)
+        crowd = CrowdData.concat([crowd, load_crowd_csv(paths.kinds_test)])
     models, missing = available_grounders(args.views)
     clash = set(added) & (set(models) | set(missing))
     if clash:
@@ -67,12 +89,15 @@ def _evaluate(args) -> int:
             ref = evaluate({oracle.name: oracle}, crowd, progress=oracle_bar)
     summary = ev.summary()
     summary["crowd"] = (str(crowd_file) if args.crowd else
-                        f"simulated crowd{' B' if data_config(args).crowd_model == 'b' else ''}, 14 held-out regions")
+                        f"simulated crowd{' B' if data_config(args).crowd_model == 'b' else ''}, 14 held-out regions"
+                        + (", every kind of landmark" if args.kinds else ""))
     summary["views"] = {k: len(g.views) for k, g in models.items() if hasattr(g, "views")}
     if added:
         summary["added"] = {name: str(path) for name, (_, path) in added.items()}
     if ref is not None:
         summary["reference"] = ref.summary()["models"]
+        if args.kinds:
+            summary["reference_per_kind"] = {k: v["models"] for k, v in ref.per_kind().items()}
     if nll_out:
         summary["nll_file"] = str(write_nll(nll_out, crowd, ev, ref))
     if args.png:
@@ -107,6 +132,15 @@ def _evaluate(args) -> int:
     for k, v in summary["tests"].items():
         tt.add_row(k.replace("_vs_", " vs "), f"{v['mean_diff']:+.4f}", f"{v['p']:.2g}", f"{v['p_wilcoxon']:.2g}")
     con.print(tt)
+    for kind, v in summary.get("per_kind", {}).items():
+        tk = Table(title=f"{kind}s (n = {v['n']})")
+        tk.add_column("model")
+        tk.add_column("mean NLL", justify="right")
+        for k, mv in v["models"].items():
+            tk.add_row(k, f"{mv['mean_nll']:.3f}")
+        for k, mv in summary.get("reference_per_kind", {}).get(kind, {}).items():
+            tk.add_row(f"[dim]{k} (the floor, not a model)[/dim]", f"[dim]{mv['mean_nll']:.3f}[/dim]")
+        con.print(tk)
     if args.png:
         con.print(f"histograms: {summary['png']}")
     if nll_out:
@@ -132,9 +166,9 @@ def _ground(args) -> int:
     p = observation_likelihood(g, obs, m, grid)
     caption = (f"p({obs}) by {g.name}: min {p.min():.3f}, max {p.max():.3f}, "
                f"mean {p.mean():.3f} over {grid.shape[0]}x{grid.shape[1]} cells of {grid.cell:g} m")
-    if lm.kind != "building" and g.name == "expert":
+    if lm.kind != "building" and g.name == "expert" and obs.relation not in getattr(g, "kind_params", {}).get(lm.kind, {}):
         caption += f"\n{lm.id} is a{'n' if lm.kind[0] in 'aeiou' else ''} {lm.kind}: the expert's parameters " \
-                   "were fitted on judgements about buildings, not yet about this kind"
+                   "for it were fitted on judgements about buildings, not about this kind"
     Console().print(MapView(m, heat=p, heat_grid=grid, heat_max=1.0, highlight=lm.id, caption=caption))
     if args.png:
         from chatsearch.ui.figures import likelihood_png
@@ -147,6 +181,8 @@ def add(sub) -> None:
     d = sub.add_parser("data", help="build the curriculum data and the simulated crowd study (cached)")
     data_args(d)
     d.add_argument("--force", action="store_true", help="rebuild even if cached")
+    d.add_argument("--kinds", action="store_true", help="also the SIMULATED crowd's judgements about streets, "
+                   "intersections and places (crowd a)")
     d.set_defaults(func=_data)
 
     g = sub.add_parser("ground", help="a likelihood as a heatmap over the map")
@@ -165,6 +201,8 @@ def add(sub) -> None:
     e.add_argument("--json", action="store_true", help="one JSON object on stdout")
     e.add_argument("--png", default=None, metavar="DIR", help="write NLL histograms to DIR")
     e.add_argument("--crowd", default=None, help="evaluate on this crowd CSV (e.g. a real study)")
+    e.add_argument("--kinds", action="store_true", help="score the judgements about every kind of landmark "
+                   "(buildings, streets, intersections, places; crowd a), with a table per kind")
     e.add_argument("--reference", action="store_true",
                    help="also score the simulator's own mean semantics (the floor on simulated data)")
     e.add_argument("--views", type=int, choices=[1, 2, 4, 8], default=None,

@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import sys
 
-from chatsearch.cli._common import RichProgress, build_data, data_args
+from chatsearch.cli._common import RichProgress, build_data, data_args, data_config
 from chatsearch.errors import ChatsearchError
 
 
@@ -20,10 +20,16 @@ def _train(args) -> int:
     from chatsearch.ground.expert import fit_expert
     from chatsearch.paths import runs_dir
 
+    if args.kinds and args.arch not in ("expert", "fplgn", "clgn"):
+        raise ChatsearchError("--kinds is for --arch expert, fplgn or clgn")
     if args.arch == "parser":
         return _train_parser(args)
     if args.stage is None:  # a crowd of one's own: stage 3 from the shipped weights; else the curriculum
-        args.stage = "3" if args.crowd and args.arch != "expert" else "all"
+        args.stage = ("3" if args.crowd and args.arch != "expert" else
+                      "2+3" if args.kinds and args.arch != "expert" else "all")
+    if args.kinds and args.crowd:
+        raise ChatsearchError("--kinds trains on the simulated crowd's judgements about every kind of landmark; "
+                              "with --crowd FILE, train on the kinds that file holds (leave one of them out)")
     if args.crowd_test and args.arch == "expert":
         raise ChatsearchError("--crowd-test is for --arch fplgn or clgn; score the expert with "
                               "`chatsearch evaluate --crowd FILE`")
@@ -37,7 +43,7 @@ def _train(args) -> int:
         from chatsearch.ground.fplgn import load_weights
 
         init = load_weights(args.init, args.arch)[0].state_dict()
-    elif args.arch != "expert" and args.crowd and args.stage == "3":
+    elif args.arch != "expert" and ((args.crowd and args.stage == "3") or (args.kinds and args.stage in ("3", "2+3"))):
         from chatsearch.ground.fplgn import WEIGHTS, load_weights
         from chatsearch.paths import models_dir
 
@@ -53,6 +59,8 @@ def _train(args) -> int:
     else:
         paths = build_data(args)
     out.mkdir(parents=True, exist_ok=True)
+    if args.kinds:
+        return _train_kinds(args, paths, out, init)
     if args.arch == "expert":
         crowd = crowd or load_crowd_csv(paths.crowd_train)
         t = time.perf_counter()
@@ -72,6 +80,49 @@ def _train(args) -> int:
     if crowd_test is not None:
         _score(args, made, crowd_test)
     return _install(args, made)
+
+
+def _train_kinds(args, paths, out, init) -> int:
+    """--kinds: the expert's parameters for streets, intersections and places fitted on the
+    simulated crowd's judgements about them (the shipped buildings' parameters kept, and each
+    kind's fit started from them); FP-LGN / C-LGN's stage 3 from the shipped weights on the
+    judgements about buildings and about every other kind together."""
+    import time
+
+    from chatsearch.lab.data import CrowdData, build_kinds, load_crowd_csv
+    from chatsearch.world.types import LANDMARK_KINDS
+
+    with RichProgress() as prog:
+        build_kinds(paths, data_config(args), progress=prog)
+    kinds = load_crowd_csv(paths.kinds_train)
+    if args.arch == "expert":
+        from chatsearch.ground.expert import ExpertGrounder, fit_kinds
+
+        base = ExpertGrounder.load()
+        t = time.perf_counter()
+        with RichProgress() as prog:
+            params, train_nll = fit_kinds(kinds, restarts=args.restarts, seed=args.seed, init=base.params, progress=prog)
+        wall = time.perf_counter() - t
+        ex = ExpertGrounder(base.params, base.source, kind_params=params)
+        dest = out / "expert_params.json"
+        meta = {k: v for k, v in json.loads(_shipped_expert().read_text()).items() if k not in ("relations", "kinds", "source")}
+        ex.save(dest, {**meta, "kinds_source": "fitted by maximum likelihood on the simulated crowd's judgements about "
+                       "streets, intersections and places on its training regions (crowd a)",
+                       "kinds_command": "chatsearch train --arch expert --kinds", "kinds_judgements": len(kinds),
+                       "kinds_wall_time_s": round(wall, 1),
+                       "kinds_train_nll": {k: {r: round(v, 4) for r, v in d.items()} for k, d in train_nll.items()}})
+        print(f"fitted the expert for streets, intersections and places ({len(kinds)} judgements, {wall:.0f} s) -> {dest}")
+        return _install(args, dest)
+    crowd = CrowdData.concat([load_crowd_csv(paths.crowd_train), kinds])
+    made = _train_lgn(args, paths, out, init, crowd, kinds=LANDMARK_KINDS)
+    return _install(args, made)
+
+
+def _shipped_expert():
+    from chatsearch.ground.expert import PARAMS_FILE
+    from chatsearch.paths import models_dir
+
+    return models_dir() / PARAMS_FILE
 
 
 def _score(args, made, crowd) -> None:
@@ -141,7 +192,7 @@ def _train_parser(args) -> int:
     return 0
 
 
-def _train_lgn(args, paths, out, init, crowd=None):
+def _train_lgn(args, paths, out, init, crowd=None, kinds=("building",)):
     from pathlib import Path
 
     import torch
@@ -158,8 +209,11 @@ def _train_lgn(args, paths, out, init, crowd=None):
         raise ChatsearchError("--device cuda: no CUDA device here; use --device cpu (or auto)")
     else:
         device = args.device
-    stages = (1, 2, 3) if args.stage == "all" else (int(args.stage),)
-    tcfg = TrainConfig(arch=args.arch, stages=stages, seed=args.seed, device=device, crowd=args.crowd)
+    stages = {"all": (1, 2, 3), "2+3": (2, 3)}.get(args.stage) or (int(args.stage),)
+    tcfg = TrainConfig(arch=args.arch, stages=stages, seed=args.seed, device=device, crowd=args.crowd,
+                       kinds=tuple(kinds) != ("building",))
+    if tcfg.kinds:  # fine-tuning the shipped weights on every kind: stage 3's rate as measured for crowd b
+        tcfg.stage = {**tcfg.stage, 2: StageConfig(10, 5e-4, batch_images=2), 3: StageConfig(30, 5e-4, batch_images=2)}
     if args.epochs or args.lr:
         tcfg.stage = {k: StageConfig(args.epochs or v.epochs, args.lr or v.lr, v.patience, v.step, v.gamma,
                                      v.batch_images) for k, v in tcfg.stage.items()}
@@ -168,7 +222,7 @@ def _train_lgn(args, paths, out, init, crowd=None):
     name = args.name or args.arch
     from chatsearch.registry import file_digest
 
-    common = {"arch": args.arch, "name": name, "stages": list(stages), "seed": args.seed,
+    common = {"arch": args.arch, "name": name, "stages": list(stages), "seed": args.seed, "kinds": list(kinds),
               "data_digest": json.loads(paths.meta.read_text())["digest"] if paths else None,
               "crowd_file": args.crowd, "crowd_digest": file_digest(args.crowd) if args.crowd else None,
               "init": args.init, "train_config": tcfg.to_dict(), "device": device,
@@ -207,9 +261,10 @@ def add(sub) -> None:
     t = sub.add_parser("train", help="train or fit a grounder, or the parser's adapter")
     t.add_argument("--arch", choices=["fplgn", "clgn", "expert", "parser"], default="fplgn",
                    help="a grounder, or parser: the LoRA adapter of the LLM parser (needs the train extra)")
-    t.add_argument("--stage", choices=["1", "2", "3", "all"], default=None,
-                   help="curriculum stage(s) to train (FP-LGN/C-LGN; default: all, or 3 with --crowd); a single "
-                        "stage starts from --init, from the shipped weights (stage 3 with --crowd) or from scratch")
+    t.add_argument("--stage", choices=["1", "2", "3", "2+3", "all"], default=None,
+                   help="curriculum stage(s) to train (FP-LGN/C-LGN; default: all, 3 with --crowd, 2+3 with --kinds); "
+                        "a single stage starts from --init, from the shipped weights (stage 3 with --crowd, 2+3 "
+                        "with --kinds) or from scratch")
     t.add_argument("--init", default=None, help="start from these weights (a .safetensors file)")
     t.add_argument("--name", default=None, help="output file name (default: the arch), e.g. fplgn_stage3only")
     t.add_argument("--epochs", type=int, default=None, help="cap every stage at this many epochs")
@@ -225,6 +280,9 @@ def add(sub) -> None:
                    "CSV (e.g. a real study) instead of the simulated training crowd; validation split by region")
     t.add_argument("--crowd-test", default=None, help="FP-LGN / C-LGN: after training, score the trained and the "
                    "starting weights and the shipped expert on this held-out crowd CSV")
+    t.add_argument("--kinds", action="store_true", help="streets, intersections and places: fit the expert's "
+                   "parameters for them (keeping the buildings'), or train FP-LGN / C-LGN's stage 3 from the shipped "
+                   "weights on the SIMULATED crowd's judgements about every kind of landmark")
     t.add_argument("--restarts", type=int, default=2, help="expert fit: optimiser starts per relation")
     t.add_argument("--seed", type=int, default=0)
     data_args(t)

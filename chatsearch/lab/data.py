@@ -33,13 +33,13 @@ import shapely.affinity
 
 from chatsearch.errors import ChatsearchError, UnknownLandmark
 from chatsearch.lab.crowd import Annotator, population, small_concave
-from chatsearch.ground.geometry import LandmarkFeatures, others_union
+from chatsearch.ground.geometry import LandmarkFeatures, features, others_union
 from chatsearch.ground.semantics import LENGTH_PARAMS, SOFT_PARAMS, SPECS, default_params, field
 from chatsearch.paths import cache_dir
 from chatsearch.vocab import RELATIONS
-from chatsearch.world.procedural import procedural_map
+from chatsearch.world.procedural import named_town, procedural_map
 from chatsearch.world.regions import list_regions, load_region
-from chatsearch.world.types import Building, Map
+from chatsearch.world.types import LANDMARK_KINDS, Map
 
 DATA_VERSION = 2
 CSV_COLUMNS = ("region", "landmark", "x", "y", "relation", "worker", "label")
@@ -67,13 +67,14 @@ def crowd_split(seed: int = 0) -> tuple[list[str], list[str]]:
 
 # --- sampling -----------------------------------------------------------------------------
 
-def sample_points(m: Map, b: Building, n: int, rng: np.random.Generator, near: float = 0.85,
+def sample_points(m: Map, b, n: int, rng: np.random.Generator, near: float = 0.85,
                   margin: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
     """``n`` query points: with probability ``near`` uniform in the landmark's bounding box
-    grown by ``margin`` metres, else uniform over the map; never inside another building."""
+    grown by ``margin`` metres, else uniform over the map; never inside another building (for a
+    street, intersection or place: inside any building)."""
     blocked = others_union(m, b)
     x0, y0, x1, y1 = m.bounds
-    bx0, by0, bx1, by1 = b.footprint.bounds
+    bx0, by0, bx1, by1 = b.geometry.bounds
     bx0, by0, bx1, by1 = max(x0, bx0 - margin), max(y0, by0 - margin), min(x1, bx1 + margin), min(y1, by1 + margin)
     xs, ys = [], []
     while len(xs) < n:
@@ -155,7 +156,7 @@ def load_crowd_csv(path: str | Path, maps: Callable[[str], Map] = load_region) -
                     raise CrowdFileError(f"{where}: {e}") from None
             m = cache[region]
             try:
-                lm = m.building(row["landmark"]).id
+                lm = m.landmark(row["landmark"]).id
             except UnknownLandmark as e:
                 raise CrowdFileError(f"{where}: {e}") from None
             try:
@@ -205,12 +206,66 @@ def crowd_oracle(crowd_model: str = "a", n: int = 56, seed: int = 0):
     return CrowdOracle(crowd_population(crowd_model, n, seed))
 
 
+def _judged(m: Map, region: str, lm, rel: str, x, y, pool, who, rng) -> CrowdData:
+    """The judgements of annotators ``who`` [n, reps] (indices into ``pool``) at points (x, y)
+    about ``lm`` on ``m`` (region ``region``)."""
+    sil = features(m, lm, x, y)
+    hull = features(m, lm, x, y, hull=True) if small_concave(lm) else None
+    labels = np.zeros_like(who, dtype=np.int8)
+    for w in np.unique(who):
+        rows, slots = np.nonzero(who == w)
+        p = pool[w].probability(rel, sil, hull)[rows]
+        labels[rows, slots] = rng.random(len(rows)) < p
+    n, reps = who.shape
+    return CrowdData(np.full(n * reps, region, object), np.full(n * reps, lm.id, object),
+                     np.repeat(x, reps), np.repeat(y, reps), np.full(n * reps, rel, object),
+                     np.array([pool[w].worker for w in who.ravel()], object), labels.ravel())
+
+
+#: the kinds of landmark other than buildings that the simulated crowd judges (``simulate_kinds``)
+OTHER_KINDS = ("street", "intersection", "place")
+
+
+def simulate_kinds(regions: list[str], per_relation: int, kinds: tuple[str, ...] = OTHER_KINDS,
+                   workers_per_location: int = 3, annotators: list | None = None, seed: int = 0,
+                   progress: Progress | None = None, stage: str = "crowd kinds") -> CrowdData:
+    """Simulated judgements about streets, intersections and places (crowd a): for each kind
+    and each relation that applies to it (``semantics.relations_for``), ``per_relation``
+    locations spread over the regions that have a landmark of that kind taking the relation,
+    each judged by ``workers_per_location`` distinct simulated annotators."""
+    from chatsearch.ground.semantics import relations_for
+
+    pool = annotators or population(seed=seed)
+    parts: list[CrowdData] = []
+    maps = {r: load_region(r) for r in regions}
+    for ki, kind in enumerate(kinds):
+        rng = np.random.default_rng([seed, 100 + LANDMARK_KINDS.index(kind)])
+        for rel in RELATIONS:
+            offer = {r: [lm for lm in maps[r].landmarks(kind) if rel in relations_for(maps[r], lm)] for r in regions}
+            have = [r for r in regions if offer[r]]
+            if not have:
+                continue
+            counts = np.diff(np.linspace(0, per_relation, len(have) + 1).round().astype(int))
+            for region, n_loc in zip(have, counts):
+                lms = offer[region]
+                lm_idx = rng.integers(len(lms), size=n_loc)
+                for li in np.unique(lm_idx):
+                    n = int((lm_idx == li).sum())
+                    x, y = sample_points(maps[region], lms[li], n, rng)
+                    who = np.array([rng.choice(len(pool), workers_per_location, replace=False) for _ in range(n)])
+                    parts.append(_judged(maps[region], region, lms[li], rel, x, y, pool, who, rng))
+        if progress:
+            progress(stage, ki + 1, len(kinds))
+    return CrowdData.concat(parts)
+
+
 def simulate_crowd(regions: list[str], per_relation: int, workers_per_location: int = 3,
                    annotators: list[Annotator] | None = None, seed: int = 0,
                    progress: Progress | None = None, stage: str = "crowd", crowd_model: str = "a") -> CrowdData:
-    """Simulated judgements: for each relation ``per_relation`` locations spread evenly over
-    ``regions``, each judged by ``workers_per_location`` distinct simulated annotators
-    (``annotators``, default crowd ``crowd_model``'s population for ``seed``)."""
+    """Simulated judgements about buildings: for each relation ``per_relation`` locations spread
+    evenly over ``regions``, each judged by ``workers_per_location`` distinct simulated annotators
+    (``annotators``, default crowd ``crowd_model``'s population for ``seed``). The other kinds of
+    landmark: ``simulate_kinds``."""
     rng = np.random.default_rng(seed)
     pool = annotators or crowd_population(crowd_model, seed=seed)
     parts: list[CrowdData] = []
@@ -223,19 +278,8 @@ def simulate_crowd(regions: list[str], per_relation: int, workers_per_location: 
                 b = m.buildings[li]
                 n = int((lm_idx == li).sum())
                 x, y = sample_points(m, b, n, rng)
-                sil = LandmarkFeatures(m, b, x, y)
-                hull = LandmarkFeatures(m, b, x, y, hull=True) if small_concave(b) else None
                 who = np.array([rng.choice(len(pool), workers_per_location, replace=False) for _ in range(n)])
-                labels = np.zeros_like(who, dtype=np.int8)
-                for w in np.unique(who):
-                    rows, slots = np.nonzero(who == w)
-                    p = pool[w].probability(rel, sil, hull)[rows]
-                    labels[rows, slots] = rng.random(len(rows)) < p
-                reps = workers_per_location
-                parts.append(CrowdData(
-                    np.full(n * reps, region, object), np.full(n * reps, b.id, object),
-                    np.repeat(x, reps), np.repeat(y, reps), np.full(n * reps, rel, object),
-                    np.array([pool[w].worker for w in who.ravel()], object), labels.ravel()))
+                parts.append(_judged(m, region, b, rel, x, y, pool, who, rng))
         if progress:
             progress(stage, k + 1, len(regions))
     return CrowdData.concat(parts)
@@ -250,7 +294,7 @@ class PointSet:
 
     maps: list[str]
     map_idx: np.ndarray
-    landmark: np.ndarray  # building number (int)
+    landmark: np.ndarray  # landmark id ("building 3", "Annankatu", ...), str
     relation: np.ndarray
     x: np.ndarray
     y: np.ndarray
@@ -272,10 +316,24 @@ class PointSet:
     def load(cls, path: Path) -> "PointSet":
         try:
             z = np.load(path, allow_pickle=False)
-            return cls([str(s) for s in z["maps"]], z["map_idx"], z["landmark"], z["relation"], z["x"], z["y"],
+            lm = z["landmark"]
+            if lm.dtype.kind in "iu":  # saved before other kinds: building numbers
+                lm = np.char.add("building ", lm.astype(str))
+            return cls([str(s) for s in z["maps"]], z["map_idx"], lm.astype(str), z["relation"], z["x"], z["y"],
                        z["pos"], z["n"], json.loads(str(z["meta"])))
         except (OSError, KeyError, ValueError) as e:
             raise ChatsearchError(f"{path}: corrupt training data ({e}); rebuild with `chatsearch data --force`") from None
+
+    @staticmethod
+    def concat(parts: list["PointSet"]) -> "PointSet":
+        """One point set holding every part's maps and points (map indices renumbered)."""
+        maps, idx = [], []
+        for p in parts:
+            idx.append(p.map_idx + len(maps))
+            maps += list(p.maps)
+        cat = lambda c: np.concatenate([getattr(p, c) for p in parts])  # noqa: E731
+        return PointSet(maps, np.concatenate(idx).astype(np.int32), cat("landmark").astype(str), cat("relation"),
+                        cat("x"), cat("y"), cat("pos"), cat("n"), {"parts": [p.meta for p in parts]})
 
     @classmethod
     def from_crowd(cls, crowd: CrowdData) -> "PointSet":
@@ -285,19 +343,21 @@ class PointSet:
         rel_idx = {r: i for i, r in enumerate(RELATIONS)}
         agg: dict[tuple, list[int]] = {}
         for r, lm, x, y, rel, lab in zip(crowd.region, crowd.landmark, crowd.x, crowd.y, crowd.relation, crowd.label):
-            key = (midx[r], int(str(lm).split()[1]), rel_idx[rel], float(x), float(y))
+            key = (midx[r], str(lm), rel_idx[rel], float(x), float(y))
             a = agg.setdefault(key, [0, 0])
             a[0] += int(lab); a[1] += 1
         keys = list(agg)
         col = lambda i, dt: np.array([k[i] for k in keys], dtype=dt)  # noqa: E731
-        return cls(maps, col(0, np.int32), col(1, np.int32), col(2, np.int8), col(3, np.float32), col(4, np.float32),
+        return cls(maps, col(0, np.int32), col(1, str), col(2, np.int8), col(3, np.float32), col(4, np.float32),
                    np.array([agg[k][0] for k in keys], np.int16), np.array([agg[k][1] for k in keys], np.int16))
 
 
 def resolve_map(key: str) -> Map:
-    """The map a ``PointSet`` entry names."""
+    """The map a ``PointSet`` entry names: "procedural:SEED", "named:SEED" (``named_town``) or a region."""
     if key.startswith("procedural:"):
         return procedural_map(int(key.split(":")[1]))
+    if key.startswith("named:"):
+        return named_town(int(key.split(":")[1]))
     return load_region(key)
 
 
@@ -354,15 +414,65 @@ def synthetic_stage(stage: int, seeds: Iterable[int | str], points_per_relation:
                     pos, tr = (p > 0.5).astype(np.int16), np.ones(n, np.int16)
                 else:
                     pos, tr = rng.binomial(trials, p).astype(np.int16), np.full(n, trials, np.int16)
-                for key, v in (("map_idx", np.full(n, k)), ("landmark", np.full(n, b.number)), ("relation", np.full(n, ri)),
+                for key, v in (("map_idx", np.full(n, k)), ("landmark", np.full(n, b.id)), ("relation", np.full(n, ri)),
                                ("x", x), ("y", y), ("pos", pos), ("n", tr)):
                     cols[key].append(v)
         if progress:
             progress(f"stage {stage}", k + 1, len(seeds))
     cat = {k: np.concatenate(v) for k, v in cols.items()}
-    return PointSet([s if isinstance(s, str) else f"procedural:{s}" for s in seeds], cat["map_idx"].astype(np.int32), cat["landmark"].astype(np.int32),
+    return PointSet([s if isinstance(s, str) else f"procedural:{s}" for s in seeds], cat["map_idx"].astype(np.int32), cat["landmark"].astype(str),
                     cat["relation"].astype(np.int8), cat["x"].astype(np.float32), cat["y"].astype(np.float32),
                     cat["pos"], cat["n"], {"stage": stage})
+
+
+def synthetic_kinds(stage: int, maps: list[str], points_per_relation: int, kind_params: dict | None = None,
+                    trials: int = 10, seed: int = 0, landmarks_per_map: int = 4,
+                    progress: Progress | None = None) -> PointSet:
+    """Stages 1 and 2 for streets, intersections and places: on each map of ``maps`` (a
+    ``resolve_map`` key: "named:SEED" towns or regions), up to ``landmarks_per_map`` landmarks of
+    each kind (every one on a region), and per relation that applies ``points_per_relation``
+    points spread over them, labelled as ``synthetic_stage`` labels buildings: stage 1 hard
+    labels of the literature-default fields, stage 2 ``trials`` draws from the fields with
+    ``kind_params`` (the expert's as fitted per kind, else the defaults) jittered per map."""
+    from chatsearch.ground.semantics import relations_for
+
+    rng = np.random.default_rng([seed, stage, 7])
+    cols: dict[str, list] = {k: [] for k in ("map_idx", "landmark", "relation", "x", "y", "pos", "n")}
+    for k, key in enumerate(maps):
+        m = resolve_map(key)
+        for kind in OTHER_KINDS:
+            params = {r: default_params()[r] for r in RELATIONS}
+            if stage == 2:
+                params.update((kind_params or {}).get(kind, {}))
+                params = _jittered(params, rng)
+            lms = list(m.landmarks(kind))
+            if not lms:
+                continue
+            if key.startswith("named:") and len(lms) > landmarks_per_map:
+                lms = [lms[i] for i in rng.choice(len(lms), landmarks_per_map, replace=False)]
+            per_rel = max(1, round(points_per_relation * len(lms) / landmarks_per_map))
+            for ri, rel in enumerate(RELATIONS):
+                ok = [lm for lm in lms if rel in relations_for(m, lm)]
+                if not ok:
+                    continue
+                pick = rng.integers(len(ok), size=per_rel)
+                for li in np.unique(pick):
+                    lm, n = ok[li], int((pick == li).sum())
+                    x, y = sample_points(m, lm, n, rng)
+                    p = field(rel, features(m, lm, x, y), params[rel])
+                    if stage == 1:
+                        pos, tr = (p > 0.5).astype(np.int16), np.ones(n, np.int16)
+                    else:
+                        pos, tr = rng.binomial(trials, p).astype(np.int16), np.full(n, trials, np.int16)
+                    for c, v in (("map_idx", np.full(n, k)), ("landmark", np.full(n, lm.id)), ("relation", np.full(n, ri)),
+                                 ("x", x), ("y", y), ("pos", pos), ("n", tr)):
+                        cols[c].append(v)
+        if progress:
+            progress(f"kinds stage {stage}", k + 1, len(maps))
+    cat = {c: np.concatenate(v) for c, v in cols.items()}
+    return PointSet(list(maps), cat["map_idx"].astype(np.int32), cat["landmark"].astype(str),
+                    cat["relation"].astype(np.int8), cat["x"].astype(np.float32), cat["y"].astype(np.float32),
+                    cat["pos"], cat["n"], {"stage": stage, "kinds": list(OTHER_KINDS)})
 
 
 # --- the whole curriculum, cached -----------------------------------------------------------
@@ -417,6 +527,57 @@ class DataPaths:
     def crowd_test(self) -> Path: return self.root / "crowd_test.csv"
     @property
     def meta(self) -> Path: return self.root / "meta.json"
+    @property
+    def kinds_train(self) -> Path: return self.root / "crowd_kinds_train.csv"
+    @property
+    def kinds_test(self) -> Path: return self.root / "crowd_kinds_test.csv"
+    @property
+    def kinds_meta(self) -> Path: return self.root / "kinds_meta.json"
+    @property
+    def kinds_stage1(self) -> Path: return self.root / "kinds_stage1.npz"
+    @property
+    def kinds_stage2(self) -> Path: return self.root / "kinds_stage2.npz"
+
+
+#: judgements per relation and kind of landmark (streets, intersections, places), train and test
+KINDS_PER_RELATION = (1200, 1400)
+#: named towns (``named_town``) per synthetic stage about streets, intersections and places
+KINDS_TOWNS = 120
+
+
+def build_kinds(paths: DataPaths, cfg: DataConfig = DataConfig(), force: bool = False,
+                progress: Progress | None = None) -> DataPaths:
+    """The simulated crowd's judgements about streets, intersections and places
+    (``simulate_kinds``, crowd a only) on the same region split as the buildings', written beside
+    them in ``paths`` (reused unless ``force``)."""
+    if cfg.crowd_model != "a":
+        raise ChatsearchError("judgements about streets, intersections and places are simulated by crowd a only; "
+                              "drop --crowd-model or use --crowd-model a")
+    if paths.kinds_meta.exists() and paths.kinds_stage2.exists() and not force:
+        return paths
+    train, test = crowd_split(cfg.seed)
+    pool = crowd_population("a", cfg.annotators, seed=cfg.seed)
+    n_train, n_test = KINDS_PER_RELATION
+    simulate_kinds(train, n_train, OTHER_KINDS, cfg.workers_per_location, pool, seed=cfg.seed + 11,
+                   progress=progress, stage="kinds train").write_csv(paths.kinds_train)
+    simulate_kinds(test, n_test, OTHER_KINDS, cfg.workers_per_location, pool, seed=cfg.seed + 12,
+                   progress=progress, stage="kinds test").write_csv(paths.kinds_test)
+    from chatsearch.ground.expert import fit_kinds  # stage 2's teacher: fitted on the training crowd only
+
+    teacher = fit_kinds(load_crowd_csv(paths.kinds_train), restarts=1, seed=cfg.seed, init=default_params(),
+                        progress=progress)[0]
+    real = list(train) if cfg.train_regions_in_synthetic else []
+    for stage, path, first in ((1, paths.kinds_stage1, 0), (2, paths.kinds_stage2, 100_000)):
+        towns = [f"named:{s}" for s in range(first, first + KINDS_TOWNS)]
+        synthetic_kinds(stage, real + towns, cfg.points_per_relation, teacher, trials=cfg.stage2_trials, seed=cfg.seed,
+                        landmarks_per_map=cfg.landmarks_per_map, progress=progress).save(path)
+    paths.kinds_meta.write_text(json.dumps({"kinds": list(OTHER_KINDS), "per_relation": list(KINDS_PER_RELATION),
+                                            "train_regions": train, "test_regions": test, "version": DATA_VERSION,
+                                            "synthetic_towns": KINDS_TOWNS,
+                                            "stage2_teacher": {k: {r: [round(float(v), 6) for v in p] for r, p in d.items()}
+                                                               for k, d in teacher.items()},
+                                            "note": "simulated crowd a: not human data"}, indent=1) + "\n")
+    return paths
 
 
 def build_data(cfg: DataConfig = DataConfig(), root: Path | None = None, force: bool = False,

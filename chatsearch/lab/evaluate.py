@@ -16,11 +16,11 @@ from typing import Callable, Iterable
 import numpy as np
 from scipy import stats
 
-from chatsearch.ground.base import Grounder
+from chatsearch.ground.base import Grounder, grounds_kind
 from chatsearch.lab.data import CrowdData, Progress
 from chatsearch.vocab import RELATIONS
 from chatsearch.world.regions import load_region
-from chatsearch.world.types import Map
+from chatsearch.world.types import LANDMARK_KINDS, Map
 
 
 def landmark_groups(crowd: CrowdData) -> Iterable[tuple[tuple[str, str], np.ndarray]]:
@@ -75,6 +75,20 @@ class Evaluation:
     nll: dict[str, np.ndarray]          # per-judgement NLL of each model
     per_relation: dict[str, dict[str, float]]
     missing: dict[str, str]             # model -> why it is not there
+    kinds: np.ndarray | None = None     # the kind of landmark each judgement is about
+
+    def per_kind(self) -> dict:
+        """Per kind of landmark judged: n, each model's mean NLL and the paired tests (t-test,
+        Wilcoxon) of every pair on that kind's judgements."""
+        if self.kinds is None:
+            return {}
+        out = {}
+        for kind in [k for k in LANDMARK_KINDS if (self.kinds == k).any()]:
+            sel = self.kinds == kind
+            sub = Evaluation(int(sel.sum()), {k: v[sel] for k, v in self.nll.items()}, {}, {})
+            s = sub.summary()
+            out[kind] = {"n": s["n"], "models": s["models"], "tests": s["tests"]}
+        return out
 
     def summary(self) -> dict:
         models = {k: {"mean_nll": float(v.mean()), "sd_nll": float(v.std(ddof=1))} for k, v in self.nll.items()}
@@ -85,8 +99,11 @@ class Evaluation:
             w = stats.wilcoxon(da, db)
             tests[f"{a}_vs_{b}"] = {"p": float(t.pvalue), "t": float(t.statistic), "p_wilcoxon": float(w.pvalue),
                                     "mean_diff": float((da - db).mean())}
-        return {"n": self.n, "models": models, "tests": tests, "per_relation": self.per_relation,
-                "missing": self.missing}
+        out = {"n": self.n, "models": models, "tests": tests, "per_relation": self.per_relation,
+               "missing": self.missing}
+        if self.kinds is not None and len(set(self.kinds)) > 1:
+            out["per_kind"] = self.per_kind()
+        return out
 
 
 def evaluate(models: dict[str, Grounder], crowd: CrowdData, missing: dict[str, str] | None = None,
@@ -95,7 +112,15 @@ def evaluate(models: dict[str, Grounder], crowd: CrowdData, missing: dict[str, s
     stage per model (its name; judgements done of ``len(crowd)``) and the stage "evaluate"
     (models done)."""
     out, per_rel = {}, {}
+    missing = dict(missing or {})
     y = crowd.label.astype(float)
+    kinds = judgement_kinds(crowd)
+    present = [k for k in LANDMARK_KINDS if (kinds == k).any()]
+    for name, g in list(models.items()):
+        lacks = [k for k in present if not grounds_kind(g, k)]
+        if lacks:  # scored on every judgement or not at all: the tests pair judgements
+            missing[name] = f"grounds no {', '.join(lacks)} (its weights know {', '.join(getattr(g, 'kinds', ()))})"
+            models = {k: v for k, v in models.items() if k != name}
     for k, (name, g) in enumerate(models.items()):
         tick = (lambda done, total, name=name: progress(name, done, total)) if progress else None
         if tick:
@@ -105,7 +130,15 @@ def evaluate(models: dict[str, Grounder], crowd: CrowdData, missing: dict[str, s
         per_rel[name] = {r: float(v[crowd.relation == r].mean()) for r in RELATIONS if (crowd.relation == r).any()}
         if progress:
             progress("evaluate", k + 1, len(models))
-    return Evaluation(len(crowd), out, per_rel, dict(missing or {}))
+    return Evaluation(len(crowd), out, per_rel, missing, kinds)
+
+
+def judgement_kinds(crowd: CrowdData, maps: Callable[[str], Map] = load_region) -> np.ndarray:
+    """The kind of landmark ("building", "street", ...) each judgement of ``crowd`` is about."""
+    out = np.empty(len(crowd), dtype=object)
+    for (region, landmark), idx in landmark_groups(crowd):
+        out[idx] = maps(region).landmark(landmark).kind
+    return out
 
 
 def available_grounders(views: int | None = None) -> tuple[dict[str, Grounder], dict[str, str]]:

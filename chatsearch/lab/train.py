@@ -45,9 +45,13 @@ def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = N
     the turned map itself: training turns images with the cheaper ``dihedral_image``, and this
     slow path is the reference the tests hold it to."""
     out = []
-    key = points.map_idx.astype(np.int64) * 100_000 + points.landmark
+    names, code = np.unique(points.landmark.astype(str), return_inverse=True)
+    rank = np.empty(len(names), np.int64)  # buildings by number first (the order of older data), then the rest by id
+    rank[sorted(range(len(names)), key=lambda i: _landmark_order(str(names[i])))] = np.arange(len(names))
+    key = points.map_idx.astype(np.int64) * len(names) + rank[code.ravel()]
+    by_rank = names[np.argsort(rank)]
     for k in np.unique(key):
-        mi, lm = int(k // 100_000), int(k % 100_000)
+        mi, lm = int(k // len(names)), str(by_rank[k % len(names)])
         if keep_maps is not None and mi not in keep_maps:
             continue
         idx = np.flatnonzero(key == k)
@@ -59,12 +63,17 @@ def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = N
             m, tf = dihedral_map(m, rot, mirror)
             x, y = tf(x, y)
             rels = [dihedral_relation(r, rot, mirror) for r in rels]
-        grid = landmark_window(m, f"building {lm}", cfg)
-        out.append(Image(lgn_input(m, f"building {lm}", cfg, grid).astype(np.float16),
+        grid = landmark_window(m, lm, cfg)
+        out.append(Image(lgn_input(m, lm, cfg, grid).astype(np.float16),
                          to_window_px(grid, x, y).astype(np.float32),
                          np.array([REL_INDEX[r] for r in rels], np.int64),
                          points.pos[idx].astype(np.float32), points.n[idx].astype(np.float32)))
     return out
+
+
+def _landmark_order(name: str) -> tuple:
+    kind, _, num = name.partition(" ")
+    return (0, int(num), "") if kind == "building" and num.isdigit() else (1, 0, name)
 
 
 #: the relation index each relation index becomes under (quarter turns k, mirror)
@@ -135,6 +144,7 @@ class TrainConfig:
     max_images: int | None = None   # cap per stage (tests)
     threads: int | None = None
     crowd: str | None = None  # stage 3's judgements: a crowd CSV (default: the simulated training crowd)
+    kinds: bool = False  # stages 1-2 also on the synthetic data about streets, intersections and places
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -148,11 +158,16 @@ def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig,
     simulated training crowd."""
     rng = np.random.default_rng([tcfg.seed, stage])
     if stage in (1, 2):
-        ps = PointSet.load(paths.stage1 if stage == 1 else paths.stage2)
-        n_maps = len(ps.maps)
-        n_val = max(1, n_maps // 10)
-        train = images_from(ps, lcfg, set(range(n_maps - n_val)))
-        val = images_from(ps, lcfg, set(range(n_maps - n_val, n_maps)))
+        files = [paths.stage1 if stage == 1 else paths.stage2]
+        if tcfg.kinds:  # each file's last 10 % of maps (towns) validates
+            files.append(paths.kinds_stage1 if stage == 1 else paths.kinds_stage2)
+        train, val = [], []
+        for f in files:
+            ps = PointSet.load(f)
+            n_maps = len(ps.maps)
+            n_val = max(1, n_maps // 10)
+            train += images_from(ps, lcfg, set(range(n_maps - n_val)))
+            val += images_from(ps, lcfg, set(range(n_maps - n_val, n_maps)))
         if tcfg.max_images:
             train, val = train[:tcfg.max_images], val[:max(2, tcfg.max_images // 4)]
         return (lambda epoch: train), val

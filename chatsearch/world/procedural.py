@@ -145,3 +145,40 @@ def procedural_map(seed: int, size: tuple[float, float] = (200.0, 200.0), block:
     return assemble_map(name or f"procedural-{seed}", (0.0, 0.0, float(W), float(H)), footprints, meta,
                         ents, [(hw, None, ln) for hw, ln in roads],
                         attribution="procedural (simulated) map, seed %d" % seed)
+
+
+#: street names of ``named_town`` (any names: only the geometry and the names' distinctness matter)
+STREET_NAMES = ("Alder Street", "Birch Road", "Cedar Lane", "Dock Street", "Elm Avenue", "Ferry Road",
+                "Garden Street", "Harbour Road", "Iron Lane", "Juniper Street", "Kiln Road", "Linden Avenue")
+PLACE_TAGS = (("amenity", "cafe"), ("amenity", "fountain"), ("shop", "kiosk"), ("highway", "bus_stop"),
+              ("amenity", "bench"), ("tourism", "artwork"))
+
+
+def named_town(seed: int, places: int = 3) -> Map:
+    """``procedural_map(seed)`` with every road a named street (so its crossings are
+    intersections) and ``places`` free-standing named places on open ground (at least 2 m from
+    any building and beside the carriageway), for the learned grounders' synthetic curriculum
+    data about streets, intersections and places. Seeded; a simulated town."""
+    from dataclasses import replace
+
+    from shapely.geometry import Point
+
+    from chatsearch.world.types import Place
+
+    m = procedural_map(seed)
+    rng = np.random.default_rng([seed, 5])
+    order = rng.permutation(len(STREET_NAMES))
+    roads = tuple(replace(r, name=STREET_NAMES[int(order[k % len(order)])] + ("" if k < len(order) else f" {k}"))
+                  for k, r in enumerate(m.roads))
+    blocked = shapely.union_all([shapely.buffer(b.footprint, 2.0) for b in m.buildings]
+                                + [shapely.buffer(r.centerline, r.width / 2 + 1.0) for r in roads])
+    x0, y0, x1, y1 = m.bounds
+    out = []
+    while len(out) < places:
+        x, y = rng.uniform(x0 + 10, x1 - 10), rng.uniform(y0 + 10, y1 - 10)
+        if not blocked.contains(Point(x, y)):
+            tag = PLACE_TAGS[int(rng.integers(len(PLACE_TAGS)))]
+            name = f"Place {len(out) + 1}"
+            out.append(Place(id=name, name=name, geometry=Point(round(x, 2), round(y, 2)), tags=(tag,)))
+    return replace(m, name=f"named-{seed}", roads=roads, places=tuple(out),
+                   attribution=f"procedural (simulated) town with named streets, seed {seed}", _cache={})
