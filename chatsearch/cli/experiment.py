@@ -28,7 +28,8 @@ def _experiment(args) -> int:
                            policy=args.policy, cameras=args.cameras, tpr=args.tpr, tnr=args.tnr,
                            scenario_file=args.scenario_file, ask_score=args.ask_score,
                            ask_threshold=args.ask_threshold, ask_gap=args.ask_gap, ask_delay=args.ask_delay,
-                           ask_cameras=args.ask_cameras)
+                           ask_cameras=args.ask_cameras,
+                           operator_kinds=tuple(k.strip() for k in args.operator_kinds.split(",") if k.strip()))
     results = None
     with RichProgress() as prog:
         for ev in run_experiment(cfg, workers=args.workers, ray_address=args.ray):
@@ -78,6 +79,10 @@ def _experiment(args) -> int:
                   str(v["sentences"]), str(v["parse_errors"]))
     con.print(t)
     for m, v in summary["modes"].items():
+        if v.get("reports_by_kind"):
+            con.print(f"{m}: operator reports by landmark kind {v['reports_by_kind']}"
+                      + (f"; {v['refused']} refused by the grounder (not fused)" if v.get("refused") else "")
+                      + " (SIMULATED operator)")
         if "questions" in v:
             con.print(f"{m}: {v['questions_per_scenario']:.1f} questions per scenario ({v['questions']} in all); "
                       f"answered {v['replies']}; {v['not_sure_share']:.0%} \"not sure\" (SIMULATED operator)")
@@ -122,6 +127,9 @@ def add(sub) -> None:
     ex.add_argument("--ask-cameras", default="first", choices=["first", "scored", "never"],
                     help='human-robot-ask: "Does any camera show the bag?" asked first (default), '
                          "when it scores best, or never")
+    ex.add_argument("--operator-kinds", default="building,street,intersection,place", metavar="KINDS",
+                    help="the kinds of landmark the simulated operator names, comma-separated (default all four; "
+                         "building: the buildings-only operator of experiment version 9)")
     ex.add_argument("--dialogues", default=None, metavar="FILE.jsonl",
                     help="write the questions asked and answers given, one line per scenario")
     ex.add_argument("--json", action="store_true")

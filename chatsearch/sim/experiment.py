@@ -23,7 +23,7 @@ from chatsearch.sim.episode import ALL_MODES, ASK_MODES, POLICIES, STEP_LIMIT, W
 from chatsearch.sim.scenario import N_CAMERAS, random_scenario
 from chatsearch.world.regions import list_regions
 
-EXPERIMENT_VERSION = 9  # +1 whenever a result would change for the same config (9: the cameras question, asked first, and camera_sees_target)
+EXPERIMENT_VERSION = 10  # +1 whenever a result would change for the same config (9: the cameras question, asked first, and camera_sees_target; 10: the operator names streets, intersections and places, operator_kinds)
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,8 @@ class ExperimentConfig:
     ask_gap: int = 5                  # ... fewest steps between two questions
     ask_delay: int = 3                # ... steps the simulated operator takes to answer
     ask_cameras: str = "first"        # ... when "Does any camera show the bag?" is asked (first | scored | never)
+    # the kinds of landmark the SIMULATED operator names (("building",): the operator of version 9)
+    operator_kinds: tuple[str, ...] = ("building", "street", "intersection", "place")
 
     def __post_init__(self):
         from chatsearch.settings import check
@@ -69,6 +71,9 @@ class ExperimentConfig:
             raise ChatsearchError(f"--ask-threshold {self.ask_threshold}: give a finite number")
         if self.policy not in POLICIES:
             raise ChatsearchError(f"--policy {self.policy}: use one of {', '.join(POLICIES)}")
+        from chatsearch.sim.operator import operator_kinds
+
+        object.__setattr__(self, "operator_kinds", operator_kinds(self.operator_kinds))  # checked, in kind order
 
     def digest(self) -> str:
         d = {k: v for k, v in asdict(self).items() if k not in ("scenarios", "scenario_file")}
@@ -157,7 +162,7 @@ def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
         speaker = asker = None
         if mode in ("human-robot", "human-only", "human-robot-ask"):
             parser, grounder = _parts(cfg)
-            op = SimulatedOperator.sample(scen.seed, interval=cfg.interval, cache=said_yes)
+            op = SimulatedOperator.sample(scen.seed, interval=cfg.interval, cache=said_yes, kinds=cfg.operator_kinds)
             speaker = Speaker(op, parser, grounder)
             if mode in ASK_MODES:
                 asker = Asker(op, parser, grounder, _chooser_grounder(), score=cfg.ask_score,
@@ -168,6 +173,8 @@ def run_scenario(cfg: ExperimentConfig, index: int) -> dict:
         out[mode] = {"steps": res.steps, "found": res.found,
                      "sentences": len(speaker.transcript) if speaker else 0,
                      "parse_errors": (speaker.parse_errors if speaker else 0) + (asker.parse_errors if asker else 0)}
+        if speaker is not None:  # the operator's reports per kind of landmark, and those the grounder refused
+            out[mode].update(reports=speaker.reports, refused=speaker.refused)
         if asker is not None:  # the questions asked and the answers given (SIMULATED operator)
             out[mode].update(questions=len(asker.dialogue), replies=dict(asker.replies),
                              camera_replies=dict(asker.camera_replies), dialogue=asker.dialogue)
@@ -261,6 +268,12 @@ def summarize(cfg: ExperimentConfig, results: list[dict]) -> dict:
                     "success_rate": float(found.mean()),
                     "sentences": int(sum(r[m]["sentences"] for r in results)),
                     "parse_errors": int(sum(r[m]["parse_errors"] for r in results))}
+        if any("reports" in r[m] for r in results):  # the SIMULATED operator's reports per landmark kind
+            rep = {k: int(sum(r[m].get("reports", {}).get(k, 0) for r in results)) for k in cfg.operator_kinds}
+            total = sum(rep.values())
+            modes[m].update(reports_by_kind=rep,
+                            report_share={k: (v / total if total else 0.0) for k, v in rep.items()},
+                            refused=int(sum(r[m].get("refused", 0) for r in results)))
         if all("camera_sees_target" in r for r in results):  # where a camera sees the target, and not
             seen = np.array([r["camera_sees_target"] for r in results])
             modes[m]["by_cameras"] = {k: {"scenarios": int(w.sum()),
@@ -285,7 +298,7 @@ def summarize(cfg: ExperimentConfig, results: list[dict]) -> dict:
             tests[f"{a}_vs_{b}"] = {"p": float(t.pvalue) if t else 1.0, "p_wilcoxon": float(w.pvalue) if w else 1.0}
     return {"scenarios": len(results), "step_limit": cfg.step_limit, "modes": modes, "tests": tests,
             "parser": cfg.parser, "grounder": cfg.grounder, "epsilon": cfg.epsilon, "policy": cfg.policy,
-            "cameras": cfg.cameras, "tpr": cfg.tpr, "tnr": cfg.tnr,
+            "cameras": cfg.cameras, "tpr": cfg.tpr, "tnr": cfg.tnr, "operator_kinds": list(cfg.operator_kinds),
             **({"ask": {"score": cfg.ask_score, "threshold": cfg.ask_threshold, "gap": cfg.ask_gap,
                         "delay": cfg.ask_delay, "cameras": cfg.ask_cameras}} if any(m in ASK_MODES for m in cfg.modes) else {}),
             "note": "simulated operator and simulated search world"}

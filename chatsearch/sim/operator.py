@@ -4,12 +4,28 @@ One operator is one simulated annotator of the crowd population (``ground/crowd.
 chooses relations the way that person would judge them. Every ``interval`` steps it looks at the
 feeds:
 
-- a camera sees the target: it describes the target relative to one of the three buildings
-  nearest to it, with a relation it would say holds there (its probability > 0.5, drawn in
-  proportion to p³);
-- no camera sees it: it picks a camera and says where the target is *not*: a (building,
+- a camera sees the target: it describes the target relative to a landmark near it
+  (``CANDIDATES``: the 3 nearest buildings, the 2 nearest streets, the nearest intersection and
+  the 2 nearest named places, those but the buildings within 60 m of the target), with a relation
+  that applies to that landmark (``semantics.relations_for``) and that it would say holds there
+  (its probability > 0.5). It first draws the landmark's kind by ``KIND_MIX`` (renormalised over
+  the kinds it has something left to say about), then the report within that kind in proportion
+  to p³;
+- no camera sees it: it picks a camera and says where the target is *not*: a (landmark,
   relation) whose region (where it would say yes) lies at least 80 % inside that camera's view
-  (the share it must see before it rules the whole region out).
+  (the share it must see before it rules the whole region out), of a landmark whose geometry
+  lies within the camera's range; the kind is drawn by ``KIND_MIX`` among the kinds that have
+  such a report, then the one with the largest share in view.
+
+``kinds`` restricts the landmarks it names (the experiment's ``--operator-kinds``); with
+``("building",)`` it is the buildings-only operator of experiment version 9, draw for draw (no
+kind is drawn when only one kind has something to say).
+
+Landmarks are written as people write them: a street "on Annankatu" (relation at), "near
+Annankatu", "north of Annankatu"; an intersection "at the corner of A and B", "near the corner of
+A and B"; a place by its name ("next to Hesburger"; commas left out, or the parser reads
+"Rautatientori, laituri 6" as two landmarks), or, when its id is "Name (category)" (the name is
+another landmark's), as "the Name category" ("near the Kaivokatu bus stop").
 
 It never repeats a report word for word (a repeated sentence would be fused as if it were new
 evidence), so once it has said everything it can, it falls silent.
@@ -37,13 +53,23 @@ import shapely
 
 from chatsearch.agent.answers import camera_fact, camera_reply, short_reply
 from chatsearch.agent.questions import SCORES, QuestionChooser, seen_likelihood, unseen_likelihood
-from chatsearch.lab.crowd import Annotator, population, small_concave
-from chatsearch.ground.geometry import LandmarkFeatures
+from chatsearch.errors import ChatsearchError, InvalidInput, KindNotSupported
+from chatsearch.ground.semantics import relations_for
+from chatsearch.lab.crowd import Annotator, population
 from chatsearch.vocab import Observation
+from chatsearch.world.types import LANDMARK_KINDS
 
 SAY_RELATIONS = ("near", "next to", "by", "in front of", "behind", "across from", "north of", "south of",
                  "east of", "west of", "at", "around")
 MIN_VIEW_FRACTION = 0.8  # a negative report needs this share of the relation's region in view
+#: The share of reports naming each kind of landmark, when every kind has something to say (it is
+#: renormalised over the kinds that do). A SIMULATION choice, set from the observation that people
+#: describing where a vehicle or object is on a city map name streets and shops most of the time,
+#: buildings less than half the time and street corners now and then; not measured on real operators.
+KIND_MIX = {"building": 0.40, "street": 0.35, "intersection": 0.10, "place": 0.15}
+#: kind -> (how many of the nearest landmarks a positive report considers, within how many metres
+#: of the target; None: any distance)
+CANDIDATES = {"building": (3, None), "street": (2, 60.0), "intersection": (1, 60.0), "place": (2, 60.0)}
 PASSIVE_VERBS = ("left", "dropped", "spotted", "seen", "placed", "put")
 ANSWER_DELAY = 3   # steps the simulated operator takes to answer a question
 ASK_GAP = 5        # fewest steps between two questions of the robot
@@ -75,19 +101,38 @@ def _typo(word: str, rng) -> str:
     return word[:k] + word[k] + word[k:]  # a doubled letter
 
 
-def render(obs: Observation, rng: np.random.Generator, p_typo: float = 0.325) -> str:
-    """One observation as an operator might type it."""
-    t, rel, lm, neg = obs.target, obs.relation, obs.landmark, obs.negated
+def landmark_phrase(relation: str, landmark_id: str, landmark=None) -> str:
+    """"<relation> <landmark>" as people write it: a street "on Annankatu" for at, else "near
+    Annankatu"; an intersection "at the corner of A and B"; a place by its name (commas left out),
+    or "the Name category" when its id is "Name (category)"; a building (or ``landmark`` None)
+    "near building 7"."""
+    kind = getattr(landmark, "kind", "building")
+    if kind == "street":
+        return f"on {landmark.id}" if relation == "at" else f"{relation} {landmark.id}"
+    if kind == "intersection":
+        return f"{relation} the {landmark.id}"
+    if kind == "place":  # without commas: "next to Rautatientori, laituri 6" reads as two landmarks
+        name = " ".join(landmark.name.replace(",", " ").split())
+        return f"{relation} {name}" if landmark.id == landmark.name else f"{relation} the {name} {landmark.category}"
+    return f"{relation} {landmark_id}"
+
+
+def render(obs: Observation, rng: np.random.Generator, p_typo: float = 0.325, landmark=None) -> str:
+    """One observation as an operator might type it; ``landmark`` (the observation's ``Landmark``)
+    says how to write a street, intersection or place (``landmark_phrase``). The same draws for
+    every kind."""
+    t, neg = obs.target, obs.negated
+    ph = landmark_phrase(obs.relation, obs.landmark, landmark)
     u = rng.random()
     if u < 0.17:  # existential
-        s = f"there is no {t} {rel} {lm}" if neg else f"there is a {t} {rel} {lm}"
+        s = f"there is no {t} {ph}" if neg else f"there is a {t} {ph}"
     elif u < 0.17 + 0.30:  # passive
         verb = PASSIVE_VERBS[int(rng.integers(len(PASSIVE_VERBS)))]
-        s = f"the {t} was not {verb} {rel} {lm}" if neg else f"the {t} was {verb} {rel} {lm}"
+        s = f"the {t} was not {verb} {ph}" if neg else f"the {t} was {verb} {ph}"
     else:
-        s = f"the {t} is not {rel} {lm}" if neg else f"the {t} is {rel} {lm}"
+        s = f"the {t} is not {ph}" if neg else f"the {t} is {ph}"
         if neg and rng.random() < 0.3:
-            s = f"i do not see the {t} {rel} {lm}"
+            s = f"i do not see the {t} {ph}"
     if rng.random() < 0.5:
         s = s.replace(f"{t} is ", f"{t}'s ").replace("there is ", "there's ")
     if rng.random() < p_typo:
@@ -103,17 +148,21 @@ def render(obs: Observation, rng: np.random.Generator, p_typo: float = 0.325) ->
 
 
 class SimulatedOperator:
-    """Says one sentence every ``interval`` steps about what the cameras show."""
+    """The SIMULATED operator: says one sentence every ``interval`` steps about what the cameras
+    show (module docstring), naming landmarks of ``kinds`` only (default every kind)."""
 
     def __init__(self, annotator: Annotator, rng: np.random.Generator, interval: int = 30, target: str = "bag",
-                 cache: dict | None = None, reply_rng: np.random.Generator | None = None):
-        """``cache`` may be shared between operators (keys name the annotator and the map);
-        ``reply_rng`` draws the wording of answers apart from ``rng``, so asking never changes
-        what the operator reports on its own."""
+                 cache: dict | None = None, reply_rng: np.random.Generator | None = None,
+                 kinds: tuple[str, ...] = LANDMARK_KINDS):
+        """``cache`` may be shared between operators (keys name the annotator, the map and the
+        landmark's kind and id); ``reply_rng`` draws the wording of answers apart from ``rng``, so
+        asking never changes what the operator reports on its own."""
         self.a, self.rng, self.interval, self.target = annotator, rng, interval, target
+        self.kinds = operator_kinds(kinds)
         self.reply_rng = reply_rng if reply_rng is not None else np.random.default_rng(0)
         self._yes: dict = {} if cache is None else cache
         self.said: set[Observation] = set()  # a person does not repeat a report word for word
+        self.reports = {k: 0 for k in self.kinds}  # reports made, per kind of landmark
 
     @classmethod
     def sample(cls, seed: int, **kw) -> "SimulatedOperator":
@@ -122,10 +171,46 @@ class SimulatedOperator:
         kw.setdefault("reply_rng", np.random.default_rng([seed, 78]))
         return cls(pool[int(rng.integers(len(pool)))], rng, **kw)
 
-    def _p(self, world, b, x, y, rel):
-        sil = LandmarkFeatures(world.map, b, x, y)
-        hull = LandmarkFeatures(world.map, b, x, y, hull=True) if small_concave(b) else None
-        return self.a.probability(rel, sil, hull)
+    def _p(self, world, lm, x, y, rel):
+        return self.a.judge(rel, world.map, lm, x, y)
+
+    def _positive(self, world, kind: str) -> list:
+        """[(observation, p³)] for the ``CANDIDATES`` of ``kind`` near the (static) target."""
+        key = ("positive", self.a.worker, id(world), kind)  # the target is static: what holds there is fixed
+        if key not in self._yes:
+            tx, ty = world.scenario.target
+            lms = world.map.landmarks(kind)
+            n, within = CANDIDATES[kind]
+            d = [shapely.distance(lm.geometry, shapely.Point(tx, ty)) for lm in lms]
+            found = []
+            for i in np.argsort(d)[:n]:
+                lm = lms[int(i)]
+                if within is not None and d[int(i)] > within:
+                    continue
+                ok = relations_for(world.map, lm)
+                for rel in SAY_RELATIONS:
+                    if rel not in ok:
+                        continue
+                    p = float(self._p(world, lm, np.array([tx]), np.array([ty]), rel)[0])
+                    if p > 0.5:
+                        found.append((Observation(self.target, rel, lm.id), p ** 3))
+            self._yes[key] = found
+        return self._yes[key]
+
+    def _kind(self, kinds: list[str]) -> str:
+        """One of ``kinds`` by ``KIND_MIX`` (renormalised); no draw when there is one."""
+        if len(kinds) == 1:
+            return kinds[0]
+        w = np.array([KIND_MIX[k] for k in kinds])
+        return kinds[int(self.rng.choice(len(kinds), p=w / w.sum()))]
+
+    def _region(self, world, lm, rel):
+        """Where this annotator would say yes for (``rel``, ``lm``) at the ``_samples`` points."""
+        key = (self.a.worker, id(world), lm.kind, lm.id, rel)  # on this map
+        if key not in self._yes:
+            x, y = self._samples(world)[2:]
+            self._yes[key] = self._p(world, lm, x, y, rel) > 0.5
+        return self._yes[key]
 
     def observe(self, world, step: int) -> Observation | None:
         """What the operator would report now, or None (silent this step / nothing to say)."""
@@ -133,59 +218,55 @@ class SimulatedOperator:
             return None
         tr, tc = world.target_cell
         seeing = [k for k, v in enumerate(world.camera_views) if v[tr, tc]]
-        tx, ty = world.scenario.target
         if seeing:
-            key = ("positive", self.a.worker, id(world))  # the target is static: what holds there is fixed
-            if key not in self._yes:
-                tx, ty = world.scenario.target
-                d = [shapely.distance(b.footprint, shapely.Point(tx, ty)) for b in world.map.buildings]
-                found = []
-                for bi in np.argsort(d)[:3]:
-                    b = world.map.buildings[int(bi)]
-                    for rel in SAY_RELATIONS:
-                        p = float(self._p(world, b, np.array([tx]), np.array([ty]), rel)[0])
-                        if p > 0.5:
-                            found.append((Observation(self.target, rel, b.id), p ** 3))
-                self._yes[key] = found
-            options = [(o, w) for o, w in self._yes[key] if o not in self.said]
-            if not options:
+            by_kind = {}
+            for kind in self.kinds:
+                left = [(o, w) for o, w in self._positive(world, kind) if o not in self.said]
+                if left:
+                    by_kind[kind] = left
+            if not by_kind:
                 return None
+            kind = self._kind(list(by_kind))
+            options = by_kind[kind]
             w = np.array([w for _, w in options])
-            return self._say(options[int(self.rng.choice(len(options), p=w / w.sum()))][0])
+            return self._say(options[int(self.rng.choice(len(options), p=w / w.sum()))][0], kind)
         k = int(self.rng.integers(len(world.camera_views))) if world.camera_views else None
         if k is None:
             return None
         view = world.camera_views[k] & world.reachable
         if not view.any():
             return None
-        rows, cols = np.nonzero(world.reachable)
-        keep = (rows % 3 == 0) & (cols % 3 == 0)  # every third cell each way: enough to judge overlap
-        rows, cols = rows[keep], cols[keep]
-        x, y = world.grid.cell_to_world(rows, cols)
+        rows, cols, x, y = self._samples(world)
         in_view = view[rows, cols]
         cam = world.scenario.cameras[k]
-        near = [b for b in world.map.buildings if b.footprint.distance(shapely.Point(cam.x, cam.y)) < cam.range_m]
-        best = None
-        for b in near:
-            for rel in SAY_RELATIONS:
-                key = (self.a.worker, id(world), b.id, rel)  # where this annotator would say yes on this map
-                if key not in self._yes:
-                    self._yes[key] = self._p(world, b, x, y, rel) > 0.5
-                yes = self._yes[key]
-                if yes.sum() < 9:  # under about 80 m²: too small a region to rule out
+        best = {}
+        for kind in self.kinds:
+            for lm in world.map.landmarks(kind):
+                if lm.geometry.distance(shapely.Point(cam.x, cam.y)) >= cam.range_m:
                     continue
-                frac = float((yes & in_view).sum() / yes.sum())
-                obs = Observation(self.target, rel, b.id, negated=True)
-                if frac >= MIN_VIEW_FRACTION and obs not in self.said and (best is None or frac > best[0]):
-                    best = (frac, obs)
-        return self._say(best[1]) if best else None
+                ok = relations_for(world.map, lm)
+                for rel in SAY_RELATIONS:
+                    if rel not in ok:
+                        continue
+                    yes = self._region(world, lm, rel)
+                    if yes.sum() < 9:  # under about 80 m²: too small a region to rule out
+                        continue
+                    frac = float((yes & in_view).sum() / yes.sum())
+                    obs = Observation(self.target, rel, lm.id, negated=True)
+                    if frac >= MIN_VIEW_FRACTION and obs not in self.said and (kind not in best or frac > best[kind][0]):
+                        best[kind] = (frac, obs)
+        if not best:
+            return None
+        kind = self._kind(list(best))
+        return self._say(best[kind][1], kind)
 
-    def _say(self, obs: Observation) -> Observation:
+    def _say(self, obs: Observation, kind: str) -> Observation:
         self.said.add(obs)
+        self.reports[kind] += 1
         return obs
 
     def _samples(self, world):
-        """Every third reachable cell each way (as for negative reports): rows, cols, x, y."""
+        """Every third reachable cell each way (enough to judge overlap): rows, cols, x, y."""
         key = ("samples", id(world))
         if key not in self._yes:
             rows, cols = np.nonzero(world.reachable)
@@ -196,25 +277,26 @@ class SimulatedOperator:
         return self._yes[key]
 
     def answer(self, world, obs: Observation | None) -> str:
-        """"yes", "no" or "unsure": the answer to "Is the target <obs>?" (module docstring);
-        ``obs`` None: to "Does any camera show the target?", which it always knows."""
+        """"yes", "no" or "unsure": the answer to "Is the target <obs>?" (module docstring), about
+        a landmark of any kind; ``obs`` None: to "Does any camera show the target?", which it
+        always knows. A landmark it cannot find on the map, or a relation that means nothing for
+        it, gets "unsure"."""
         if obs is None:
             tr, tc = world.target_cell
             return "yes" if any(v[tr, tc] for v in world.camera_views) else "no"
         try:
-            b = world.map.building(obs.landmark)
-        except Exception:  # noqa: BLE001 - a place the operator cannot find on the map
+            lm = world.map.landmark(obs.landmark)
+        except ChatsearchError:  # a place the operator cannot find on the map (or several of that name)
+            return "unsure"
+        if obs.relation not in relations_for(world.map, lm):
             return "unsure"
         tr, tc = world.target_cell
         if any(v[tr, tc] for v in world.camera_views):
             tx, ty = world.scenario.target
-            p = float(self._p(world, b, np.array([tx]), np.array([ty]), obs.relation)[0])
+            p = float(self._p(world, lm, np.array([tx]), np.array([ty]), obs.relation)[0])
             return "yes" if p > 0.5 else "no"
         rows, cols, x, y = self._samples(world)
-        key = (self.a.worker, id(world), b.id, obs.relation)
-        if key not in self._yes:
-            self._yes[key] = self._p(world, b, x, y, obs.relation) > 0.5
-        yes = self._yes[key]
+        yes = self._region(world, lm, obs.relation)
         if yes.sum() < 9:
             return "unsure"
         ckey = ("cameras", id(world))
@@ -227,9 +309,25 @@ class SimulatedOperator:
         return "no" if frac >= MIN_VIEW_FRACTION else "unsure"
 
 
+def operator_kinds(kinds) -> tuple[str, ...]:
+    """``kinds`` checked (``InvalidInput`` naming the bad one) and put in ``LANDMARK_KINDS``
+    order, without repeats."""
+    kinds = tuple(kinds)
+    bad = [k for k in kinds if k not in LANDMARK_KINDS]
+    use = f"use a comma-separated list of {', '.join(LANDMARK_KINDS)}"
+    if bad:
+        raise InvalidInput(f"--operator-kinds {','.join(kinds)}: unknown kind {bad[0]!r}; {use}")
+    if not kinds:
+        raise InvalidInput(f"--operator-kinds: give at least one kind; {use}")
+    return tuple(k for k in LANDMARK_KINDS if k in kinds)
+
+
 class Speaker:
     """Operator -> text -> parser -> grounder: the ``speak`` callback of ``run_episode``.
-    Keeps the transcript and counts sentences the parser got wrong or could not parse."""
+    Keeps the transcript and counts sentences the parser got wrong or could not parse
+    (``parse_errors``), the operator's reports per kind of landmark (``reports``) and the
+    observations the grounder refused (``refused``: a grounder that takes buildings only, given a
+    street, intersection or place, ``KindNotSupported``): those are not fused."""
 
     def __init__(self, operator: SimulatedOperator, parser, grounder):
         from chatsearch.parse.base import ParseContext
@@ -238,7 +336,14 @@ class Speaker:
         self.ctx = None
         self.transcript: list[str] = []
         self.parse_errors = 0
+        self.refused = 0      # observations the grounder would not take (their kind)
+        self.ungrounded = 0   # (mis)parsed observations the grounder could not ground otherwise
         self._ParseContext = ParseContext
+
+    @property
+    def reports(self) -> dict[str, int]:
+        """The operator's reports so far, per kind of landmark."""
+        return dict(self.op.reports)
 
     def next_turn(self, step: int) -> int:
         """The first step at or after ``step`` at which the operator may speak."""
@@ -246,26 +351,30 @@ class Speaker:
         return -(-step // k) * k
 
     def __call__(self, world, step, belief) -> list:
-        from chatsearch.errors import ChatsearchError
         from chatsearch.ground.base import observation_likelihood
 
         truth = self.op.observe(world, step)
         if truth is None:
             return []
-        if self.ctx is None:
-            self.ctx = self._ParseContext.from_map(world.map, (self.op.target,), kinds=("building",))  # it names buildings only
-        text = render(truth, self.op.rng)
+        if self.ctx is None:  # every name of every kind, as the chat offers the parser
+            self.ctx = self._ParseContext.from_map(world.map, (self.op.target,))
+        text = render(truth, self.op.rng, landmark=world.map.landmark(truth.landmark))
         self.transcript.append(text)
         try:
             parsed = self.parser.parse(text, self.ctx)
         except ChatsearchError:
             self.parse_errors += 1
             return []
-        if parsed != [truth]:
+        if self.ctx.canonical_observations(parsed) != [truth]:
             self.parse_errors += 1
         out = []
         for o in self.ctx.canonical_observations(parsed):
-            out.append(observation_likelihood(self.grounder, o, world.map, world.grid))
+            try:
+                out.append(observation_likelihood(self.grounder, o, world.map, world.grid))
+            except KindNotSupported:
+                self.refused += 1
+            except ChatsearchError:  # e.g. a misread relation that means nothing for the landmark
+                self.ungrounded += 1
         return out
 
 
