@@ -147,11 +147,16 @@ def test_a_learned_grounder_leaves_streets_to_the_expert_visibly(expert, tmp_pat
 
 
 @pytest.mark.torch
-def test_fplgn_declares_buildings_only():
+def test_learned_grounders_declare_the_kinds_their_weights_know():
     pytest.importorskip("torch")
+    from chatsearch.ground.base import weights_kinds
     from chatsearch.ground.fplgn import LGNGrounder
+    from chatsearch.registry import create
 
-    assert LGNGrounder.kinds == ("building",)
+    assert LGNGrounder.kinds == ("building",)  # weights without the entry
+    assert create("grounder", "fplgn").kinds == ("building", "street", "intersection", "place")
+    assert weights_kinds("fplgn") == ("building", "street", "intersection", "place")
+    assert create("grounder", "clgn").kinds == weights_kinds("clgn") == ("building",)
 
 
 def test_the_console_never_sends_a_street_to_the_learned_grounder(expert, tmp_path):

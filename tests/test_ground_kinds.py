@@ -225,7 +225,7 @@ def test_cli_ground_other_kinds(capsys, monkeypatch, landmark, glyph, what):
     out = " ".join(capsys.readouterr().out.split())
     assert f"{glyph} {what}" in out  # the legend names the highlighted landmark
     lm = load_map(MAP).landmark(landmark)
-    assert f"p(bag is near {lm.id}) by expert" in out and "not yet about this kind" in out
+    assert f"p(bag is near {lm.id}) by expert" in out and "fitted on judgements about buildings" not in out
 
 
 def test_cli_ground_street_draws_its_centre_line(capsys, monkeypatch):
@@ -250,10 +250,22 @@ def test_cli_ground_refuses_in_one_line(capsys, args, msg):
 
 
 @pytest.mark.torch
-def test_cli_ground_fplgn_refuses_a_street(capsys):
-    assert main(["ground", "--map", MAP, "--landmark", STREET, "--relation", "near", "--grounder", "fplgn"]) == 2
-    assert capsys.readouterr().err == ("chatsearch: fplgn grounds buildings only; Paasivuorenkatu is a street: "
+def test_cli_ground_clgn_refuses_a_street(capsys):
+    """C-LGN's weights were trained on buildings only: a street is refused, never swapped."""
+    assert main(["ground", "--map", MAP, "--landmark", STREET, "--relation", "near", "--grounder", "clgn"]) == 2
+    assert capsys.readouterr().err == ("chatsearch: clgn grounds buildings only; Paasivuorenkatu is a street: "
                                        "use --grounder expert\n")
+
+
+@pytest.mark.torch
+def test_cli_ground_fplgn_grounds_a_street_and_refuses_inside(capsys, monkeypatch):
+    """The shipped FP-LGN was trained on every kind of landmark."""
+    monkeypatch.setenv("NO_COLOR", "1")
+    assert main(["ground", "--map", MAP, "--landmark", STREET, "--relation", "near", "--grounder", "fplgn",
+                 "--cell", "4"]) == 0
+    assert "p(bag is near Paasivuorenkatu) by fplgn" in " ".join(capsys.readouterr().out.split())
+    assert main(["ground", "--map", MAP, "--landmark", STREET, "--relation", "inside", "--grounder", "fplgn"]) == 2
+    assert capsys.readouterr().err.startswith("chatsearch: 'inside' does not apply to a street (Paasivuorenkatu)")
 
 
 def test_cli_ground_png_of_a_street(tmp_path, capsys):

@@ -127,7 +127,10 @@ def _console(args, header, scen, log_path: str) -> int:
         grounder = registry.create("grounder", "expert")
         notes = ["torch is not installed: the fitted expert grounds every sentence"]
     else:
-        grounder = StandIn(name, lambda: registry.create("grounder", "expert"))  # made on the worker
+        from chatsearch.ground.base import weights_kinds
+
+        grounder = StandIn(name, lambda: registry.create("grounder", "expert"),  # made on the worker
+                           kinds=weights_kinds(name) or ("building",))
 
         def _load_learned():
             torch_threads(args)

@@ -61,14 +61,35 @@ class StandIn:
     session grounds its sentences about them again. It keeps the learned grounder's name, so the
     log header and a resume name the grounder the session is for, and a resume (which grounds
     every sentence with the learned one) reaches the belief the console shows once nothing is
-    pending. Streets, corners and places are always the expert's (the learned grounders take
-    buildings only): never pending, never learned, never a ``grounder_error``."""
+    pending. A kind of landmark the learned grounder does not take (weights trained on buildings
+    only) is the expert's for good once it has loaded: never pending, never learned, never a
+    ``grounder_error``."""
 
-    kinds = ("building",)  #: the session grounds the other kinds with ``expert`` (``SearchSession.expert_grounds``)
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """The kinds the learned grounder takes: as declared (``declared``, read from its weights)
+        until it has loaded, then those it declares itself (else still ``declared``), less any it
+        refused (the session grounds the others with ``expert``: ``SearchSession.expert_grounds``)."""
+        kinds = self.declared if self.learned is None else tuple(getattr(self.learned, "kinds", self.declared))
+        return tuple(k for k in kinds if k not in self.refused)
 
-    def __init__(self, name: str, expert):
-        """``expert``: the expert grounder, or a callable making it (on first use, off the start)."""
+    def takes(self, landmark: str, m) -> bool:
+        """Whether the learned grounder is (or, not loaded yet, may be) the one for ``landmark``."""
+        from chatsearch.errors import ChatsearchError
+        from chatsearch.vocab import is_building_id
+
+        try:
+            kind = "building" if is_building_id(landmark) else m.landmark(landmark).kind
+        except ChatsearchError:
+            return False
+        return kind in self.kinds
+
+    def __init__(self, name: str, expert, kinds: tuple[str, ...] = ("building",)):
+        """``expert``: the expert grounder, or a callable making it (on first use, off the start);
+        ``kinds``: those the learned grounder will take (``ground.base.weights_kinds``)."""
         self.name = name
+        self.declared = tuple(kinds)
+        self.refused: set[str] = set()  # kinds the learned grounder refused (``KindNotSupported``)
         self._expert, self._lock = expert, threading.Lock()
         self.learned = None
         self.known: OrderedDict[str, None] = OrderedDict()  # landmarks the learned grounder holds, oldest first
@@ -103,9 +124,7 @@ class StandIn:
             return self._expert
 
     def likelihood(self, obs, m, grid):
-        from chatsearch.vocab import is_building_id
-
-        if not is_building_id(obs.landmark):  # a street, corner or place: the expert's, for good
+        if not self.takes(obs.landmark, m):  # a kind the learned grounder does not take: the expert's, for good
             return self.expert.likelihood(obs, m, grid)
         if self.learned is not None and obs.landmark in self.known:
             self.known.move_to_end(obs.landmark)
@@ -116,18 +135,25 @@ class StandIn:
     def learn(self, landmark: str, m, grid, target: str = "bag", should_stop=None) -> None:
         """Ground ``landmark`` with the learned grounder (its first, costly call for it): every
         relation where the grounder can keep them (``learn``), else its grid embedding. A
-        landmark that is no building is left to the expert."""
-        from chatsearch.vocab import Observation, is_building_id
+        landmark of a kind it does not take is left to the expert."""
+        from chatsearch.vocab import Observation
 
-        if not is_building_id(landmark):
+        if not self.takes(landmark, m):
             self.pending.discard(landmark)
             return
 
+        from chatsearch.errors import KindNotSupported
+
         self.grid = grid
-        if callable(getattr(self.learned, "learn", None)):
-            self.learned.learn(m, grid, landmark, should_stop=should_stop)
-        else:
-            self.learned.likelihood(Observation(target, "near", landmark), m, grid)
+        try:
+            if callable(getattr(self.learned, "learn", None)):
+                self.learned.learn(m, grid, landmark, should_stop=should_stop)
+            else:
+                self.learned.likelihood(Observation(target, "near", landmark), m, grid)
+        except KindNotSupported as e:  # it takes fewer kinds than its weights said: the expert's, for good
+            self.refused.add(e.kind)
+            self.pending.discard(landmark)
+            return
         self.remember(landmark)
         self.pending.discard(landmark)
 
@@ -564,12 +590,17 @@ class OperatorConsole:
         g.grid = self.s.world.grid
         if len(g.known) >= g.capacity() - 1:
             return []
-        return [b.id for b in self.s.world.map.buildings if b.id not in g.known and b.id not in self._ahead_done]
+        return [lm for lm in self._learnable() if lm not in g.known and lm not in self._ahead_done]
+
+    def _learnable(self) -> list[str]:
+        """Every landmark of the map the learned grounder takes, buildings first."""
+        g, m = self.s.grounder, self.s.world.map
+        return [lm.id for lm in m.landmarks() if g.takes(lm.id, m)]
 
     def _learn_ahead(self, landmark: str) -> None:
         """Ground one landmark nobody has named yet with the learned grounder, in the background."""
         g = self.s.grounder
-        n = len(self.s.world.map.buildings)
+        n = len(self._learnable())
         self._ahead_done.add(landmark)
         self.background = f"grounding {landmark} with {g.name} ahead of need ({len(self._ahead_done)}/{n})"
         self.publish()
@@ -586,7 +617,7 @@ class OperatorConsole:
         finally:
             self.background = None
         if not self._ahead():
-            held = sum(b.id in g.known for b in self.s.world.map.buildings)
+            held = sum(lm in g.known for lm in self._learnable())
             self.sink.print(Text(f"{g.name} has grounded {held} of the {n} landmarks ahead of need", style="dim"))
         self.publish()
         self._emit("ahead", landmark)
@@ -597,10 +628,8 @@ class OperatorConsole:
         g.learned = learned
         for lm in self._warm_landmarks:
             g.remember(lm)
-        from chatsearch.vocab import is_building_id
-
         g.pending = {o.landmark for x in self.s.sentences for o in x.observations
-                     if is_building_id(o.landmark)} - set(g.known)
+                     if g.takes(o.landmark, self.s.world.map)} - set(g.known)
         self.sink.print(Text(f"grounder {g.name} is ready" + (f"; grounding {', '.join(sorted(g.pending))} with it "
                                                                "in the background" if g.pending else ""),
                              style="cyan"))
