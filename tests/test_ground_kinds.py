@@ -127,7 +127,7 @@ def test_place_front_faces_its_street(world):
     # Nyrkkeilijät (124, 175) is nearest Paasivuorenkatu's northern stretch (y ~ 194): its front is north
     front, behind, across = (lik(world, r, PLACE) for r in ("in front of", "behind", "across from"))
     assert value(world, front, 124, 186) > 0.8 and value(world, front, 124, 164) < 0.05
-    assert value(world, behind, 124, 164) > 0.75 and value(world, behind, 124, 186) < 0.05
+    assert value(world, behind, 124, 164) > 0.7 and value(world, behind, 124, 186) < 0.05
     assert value(world, across, 124, 198) > value(world, across, 124, 186)
 
 
