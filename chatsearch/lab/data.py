@@ -409,20 +409,30 @@ def synthetic_stage(stage: int, seeds: Iterable[int | str], points_per_relation:
                 n = int((lm_idx == li).sum())
                 x, y = sample_points(m, b, n, rng)
                 f = LandmarkFeatures(m, b, x, y, hull=use_hull and small_concave(b))
-                p = field(rel, f, params[rel], front_mode=mode)
-                if stage == 1:
-                    pos, tr = (p > 0.5).astype(np.int16), np.ones(n, np.int16)
-                else:
-                    pos, tr = rng.binomial(trials, p).astype(np.int16), np.full(n, trials, np.int16)
-                for key, v in (("map_idx", np.full(n, k)), ("landmark", np.full(n, b.id)), ("relation", np.full(n, ri)),
-                               ("x", x), ("y", y), ("pos", pos), ("n", tr)):
-                    cols[key].append(v)
+                _label(cols, stage, field(rel, f, params[rel], front_mode=mode), trials, rng, k, b.id, ri, x, y)
         if progress:
             progress(f"stage {stage}", k + 1, len(seeds))
-    cat = {k: np.concatenate(v) for k, v in cols.items()}
-    return PointSet([s if isinstance(s, str) else f"procedural:{s}" for s in seeds], cat["map_idx"].astype(np.int32), cat["landmark"].astype(str),
+    return _point_set([s if isinstance(s, str) else f"procedural:{s}" for s in seeds], cols, {"stage": stage})
+
+
+def _label(cols: dict, stage: int, p: np.ndarray, trials: int, rng, k: int, landmark: str, ri: int, x, y) -> None:
+    """Append points (x, y) about ``landmark`` on map ``k`` for relation index ``ri``, labelled
+    from the field's ``p``: stage 1 ``p > 0.5``, stage 2 ``trials`` Bernoulli draws."""
+    n = len(p)
+    if stage == 1:
+        pos, tr = (p > 0.5).astype(np.int16), np.ones(n, np.int16)
+    else:
+        pos, tr = rng.binomial(trials, p).astype(np.int16), np.full(n, trials, np.int16)
+    for c, v in (("map_idx", np.full(n, k)), ("landmark", np.full(n, landmark)), ("relation", np.full(n, ri)),
+                 ("x", x), ("y", y), ("pos", pos), ("n", tr)):
+        cols[c].append(v)
+
+
+def _point_set(maps: list[str], cols: dict, meta: dict) -> PointSet:
+    cat = {c: np.concatenate(v) for c, v in cols.items()}
+    return PointSet(list(maps), cat["map_idx"].astype(np.int32), cat["landmark"].astype(str),
                     cat["relation"].astype(np.int8), cat["x"].astype(np.float32), cat["y"].astype(np.float32),
-                    cat["pos"], cat["n"], {"stage": stage})
+                    cat["pos"], cat["n"], meta)
 
 
 def synthetic_kinds(stage: int, maps: list[str], points_per_relation: int, kind_params: dict | None = None,
@@ -459,20 +469,10 @@ def synthetic_kinds(stage: int, maps: list[str], points_per_relation: int, kind_
                 for li in np.unique(pick):
                     lm, n = ok[li], int((pick == li).sum())
                     x, y = sample_points(m, lm, n, rng)
-                    p = field(rel, features(m, lm, x, y), params[rel])
-                    if stage == 1:
-                        pos, tr = (p > 0.5).astype(np.int16), np.ones(n, np.int16)
-                    else:
-                        pos, tr = rng.binomial(trials, p).astype(np.int16), np.full(n, trials, np.int16)
-                    for c, v in (("map_idx", np.full(n, k)), ("landmark", np.full(n, lm.id)), ("relation", np.full(n, ri)),
-                                 ("x", x), ("y", y), ("pos", pos), ("n", tr)):
-                        cols[c].append(v)
+                    _label(cols, stage, field(rel, features(m, lm, x, y), params[rel]), trials, rng, k, lm.id, ri, x, y)
         if progress:
             progress(f"kinds stage {stage}", k + 1, len(maps))
-    cat = {c: np.concatenate(v) for c, v in cols.items()}
-    return PointSet(list(maps), cat["map_idx"].astype(np.int32), cat["landmark"].astype(str),
-                    cat["relation"].astype(np.int8), cat["x"].astype(np.float32), cat["y"].astype(np.float32),
-                    cat["pos"], cat["n"], {"stage": stage, "kinds": list(OTHER_KINDS)})
+    return _point_set(maps, cols, {"stage": stage, "kinds": list(OTHER_KINDS)})
 
 
 # --- the whole curriculum, cached -----------------------------------------------------------
