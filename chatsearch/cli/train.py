@@ -85,8 +85,9 @@ def _train(args) -> int:
 def _train_kinds(args, paths, out, init) -> int:
     """--kinds: the expert's parameters for streets, intersections and places fitted on the
     simulated crowd's judgements about them (the shipped buildings' parameters kept, and each
-    kind's fit started from them); FP-LGN / C-LGN's stage 3 from the shipped weights on the
-    judgements about buildings and about every other kind together."""
+    kind's fit started from them); FP-LGN / C-LGN from the shipped weights through stages 2 and 3
+    (``--stage``: which) on the buildings' data and the other kinds' together (``--stage all``:
+    the whole curriculum from scratch on both)."""
     import time
 
     from chatsearch.lab.data import CrowdData, build_kinds, load_crowd_csv
@@ -212,7 +213,7 @@ def _train_lgn(args, paths, out, init, crowd=None, kinds=("building",)):
     stages = {"all": (1, 2, 3), "2+3": (2, 3)}.get(args.stage) or (int(args.stage),)
     tcfg = TrainConfig(arch=args.arch, stages=stages, seed=args.seed, device=device, crowd=args.crowd,
                        kinds=tuple(kinds) != ("building",))
-    if tcfg.kinds:  # fine-tuning the shipped weights on every kind: stage 3's rate as measured for crowd b
+    if tcfg.kinds and init is not None:  # fine-tuning on every kind: stage 3's rate as measured for crowd b
         tcfg.stage = {**tcfg.stage, 2: StageConfig(10, 5e-4, batch_images=2), 3: StageConfig(30, 5e-4, batch_images=2)}
     if args.epochs or args.lr:
         tcfg.stage = {k: StageConfig(args.epochs or v.epochs, args.lr or v.lr, v.patience, v.step, v.gamma,
