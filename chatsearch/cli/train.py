@@ -99,14 +99,15 @@ def _train_kinds(args, paths, out, init) -> int:
     if args.arch == "expert":
         from chatsearch.ground.expert import ExpertGrounder, fit_kinds
 
-        base = ExpertGrounder.load()
+        shipped = _shipped_expert()
+        base = ExpertGrounder.load(shipped)
         t = time.perf_counter()
         with RichProgress() as prog:
             params, train_nll = fit_kinds(kinds, restarts=args.restarts, seed=args.seed, init=base.params, progress=prog)
         wall = time.perf_counter() - t
         ex = ExpertGrounder(base.params, base.source, kind_params=params)
         dest = out / "expert_params.json"
-        meta = {k: v for k, v in json.loads(_shipped_expert().read_text()).items() if k not in ("relations", "kinds", "source")}
+        meta = {k: v for k, v in json.loads(shipped.read_text()).items() if k not in ("relations", "kinds", "source")}
         ex.save(dest, {**meta, "kinds_source": "fitted by maximum likelihood on the simulated crowd's judgements about "
                        "streets, intersections and places on its training regions (crowd a)",
                        "kinds_command": "chatsearch train --arch expert --kinds", "kinds_judgements": len(kinds),

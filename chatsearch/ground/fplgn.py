@@ -455,7 +455,7 @@ def make_fplgn(path: str | None = None, views: int = DEFAULT_VIEWS) -> LGNGround
 def make_fplgn_stage3only(path: str | None = None, views: int = DEFAULT_VIEWS) -> LGNGrounder:
     """The ablation: FP-LGN trained on stage 3 alone (no curriculum)."""
     try:
-        g = LGNGrounder.load("fplgn", path or models_dir() / "fplgn_stage3only.safetensors", views)
+        g = LGNGrounder.load("fplgn", path or models_dir() / WEIGHT_FILES["fplgn_stage3only"], views)
     except GrounderUnavailable as e:
         raise GrounderUnavailable(str(e).replace("`chatsearch train --arch fplgn`", "`chatsearch train --arch fplgn "
                                                  "--stage 3 --name fplgn_stage3only`")) from None

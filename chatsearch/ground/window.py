@@ -30,6 +30,13 @@ def street_normal(m: Map, street) -> np.ndarray:
     """A street's facing direction: the unit normal of its length-weighted principal course,
     turned towards the nearest building's side (the way the window turns with the map; north
     on a map without buildings)."""
+    key = ("street_normal", street.id)
+    if key not in m._cache:
+        m._cache[key] = _street_normal(m, street)
+    return m._cache[key]
+
+
+def _street_normal(m: Map, street) -> np.ndarray:
     A, B = line_segments(street.geometry)
     d = B - A
     # principal direction of the segments (sign-free): the leading eigenvector of sum(d d^T) / |d|
@@ -105,8 +112,9 @@ def facing_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
     lm = m.landmark(landmark)
     f = features(m, lm, X, Y)
     if lm.kind == "street":  # no entrances and no front: the faces its ``street_normal`` makes
-        u, v = f.face_uv(street_normal(m, lm))
-        out = np.stack([u, v, u, v, f.face_uv(-street_normal(m, lm))[0]]).reshape((5,) + grid.shape).astype(np.float32)
+        n = street_normal(m, lm)
+        u, v = f.face_uv(n)
+        out = np.stack([u, v, u, v, f.face_uv(-n)[0]]).reshape((5,) + grid.shape).astype(np.float32)
         np.clip(out / DISTANCE_SCALE_M, -DISTANCE_CLIP, DISTANCE_CLIP, out=out)
         return out
     (u_s, v_s), = directional_uv("in front of", f, "street")

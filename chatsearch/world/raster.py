@@ -121,9 +121,11 @@ def landmark_footprint(lm):
 
 
 def _footprint(m: Map, reference: str):
-    key = ("footprint", reference)
+    """``landmark_footprint`` of the landmark ``reference`` names, prepared (cached on the map by id)."""
+    lm = m.landmark(reference)
+    key = ("footprint", lm.kind, lm.id)
     if key not in m._cache:
-        fp = landmark_footprint(m.landmark(reference))
+        fp = landmark_footprint(lm)
         shapely.prepare(fp)
         m._cache[key] = fp
     return m._cache[key]
