@@ -22,6 +22,8 @@ def _train(args) -> int:
 
     if args.kinds and args.arch not in ("expert", "fplgn", "clgn"):
         raise ChatsearchError("--kinds is for --arch expert, fplgn or clgn")
+    if getattr(args, "expert_prior", False) and args.arch not in ("fplgn", "clgn"):
+        raise ChatsearchError("--expert-prior is for --arch fplgn or clgn")
     if args.arch == "parser":
         return _train_parser(args)
     if args.stage is None:  # a crowd of one's own: stage 3 from the shipped weights; else the curriculum
@@ -221,6 +223,10 @@ def _train_lgn(args, paths, out, init, crowd=None, kinds=("building",)):
                                      v.batch_images) for k, v in tcfg.stage.items()}
     if getattr(args, "small", False):
         tcfg.max_images = 16
+    if getattr(args, "expert_prior", False):  # the shipped expert's parameters, kept in the weights' metadata
+        from chatsearch.ground.expert import make as make_expert
+
+        tcfg.expert = make_expert().to_dict()
     name = args.name or args.arch
     from chatsearch.registry import file_digest
 
@@ -229,6 +235,8 @@ def _train_lgn(args, paths, out, init, crowd=None, kinds=("building",)):
               "crowd_file": args.crowd, "crowd_digest": file_digest(args.crowd) if args.crowd else None,
               "init": args.init, "train_config": tcfg.to_dict(), "device": device,
               "command": "chatsearch " + " ".join(sys.argv[1:])}
+    if tcfg.expert is not None:
+        common["expert"] = tcfg.expert
     con = Console(stderr=True)
     net = history = wall = None
     with Progress(TextColumn("{task.description:<24}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -237,6 +245,8 @@ def _train_lgn(args, paths, out, init, crowd=None, kinds=("building",)):
         for ev in train(paths, tcfg, init_state=init, crowd=crowd):  # --crowd: the file read once, above
             if ev["event"] == "stage":
                 con.print(f"stage {ev['stage']}: {ev['train_images']} training images, {ev['val_images']} validation")
+            elif ev["event"] == "mix":
+                con.print(f"  the expert prior's weights fitted to the starting network: train NLL {ev['train_nll']:.4f}")
             elif ev["event"] == "batch":
                 desc = f"stage {ev['stage']} epoch {ev['epoch']}"
                 if task is None:
@@ -285,6 +295,9 @@ def add(sub) -> None:
     t.add_argument("--kinds", action="store_true", help="streets, intersections and places: fit the expert's "
                    "parameters for them (keeping the buildings'), or train FP-LGN / C-LGN's stage 3 from the shipped "
                    "weights on the SIMULATED crowd's judgements about every kind of landmark")
+    t.add_argument("--expert-prior", action="store_true", help="FP-LGN / C-LGN: mix the network's logit with the "
+                   "shipped expert's, a weight pair per kind of landmark and relation learnt with the network "
+                   "(starting from weights without it: the head alone at first)")
     t.add_argument("--restarts", type=int, default=2, help="expert fit: optimiser starts per relation")
     t.add_argument("--seed", type=int, default=0)
     data_args(t)

@@ -84,29 +84,49 @@ class ExpertGrounder:
         return clip(field(relation, features(m, lm, x, y), self.params_for(lm.kind, relation)))
 
     # --- persistence ----------------------------------------------------------------------
-    def save(self, path: Path, meta: dict | None = None) -> None:
+    def to_dict(self) -> dict:
+        """The parameters as the parameter file holds them (``from_dict`` reads them back)."""
         named = lambda ps: {r: dict(zip(SPECS[r].names, map(float, ps[r]))) for r in RELATIONS if r in ps}  # noqa: E731
         out = {"relations": named(self.params), "source": self.source}
         if self.kind_params:
             out["kinds"] = {k: named(ps) for k, ps in self.kind_params.items()}
-        out.update(meta or {})
-        path.write_text(json.dumps(out, indent=1) + "\n")
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str | None = None) -> "ExpertGrounder":
+        """The expert of ``to_dict`` 's (or a parameter file's) dictionary; KeyError, TypeError or
+        ValueError where it is incomplete."""
+        params = {r: np.array([data["relations"][r][n] for n in SPECS[r].names]) for r in RELATIONS}
+        kinds = {k: {r: np.array([v[n] for n in SPECS[r].names]) for r, v in ps.items()}
+                 for k, ps in data.get("kinds", {}).items()}
+        return cls(params, source=str(data.get("source", source)), kind_params=kinds)
+
+    def save(self, path: Path, meta: dict | None = None) -> None:
+        path.write_text(json.dumps({**self.to_dict(), **(meta or {})}, indent=1) + "\n")
 
     @classmethod
     def load(cls, path: Path | None = None) -> "ExpertGrounder":
         path = Path(path) if path else models_dir() / PARAMS_FILE
         try:
-            data = json.loads(path.read_text())
-            params = {r: np.array([data["relations"][r][n] for n in SPECS[r].names]) for r in RELATIONS}
-            kinds = {k: {r: np.array([v[n] for n in SPECS[r].names]) for r, v in ps.items()}
-                     for k, ps in data.get("kinds", {}).items()}
+            return cls.from_dict(json.loads(path.read_text()), source=path.name)
         except FileNotFoundError:
             raise ChatsearchError(f"{path}: no fitted expert parameters; make them with "
                                   "`chatsearch train --arch expert`") from None
         except (ValueError, KeyError, TypeError) as e:  # ValueError: JSONDecodeError, UnicodeDecodeError
             raise ChatsearchError(f"{path}: corrupt expert parameters ({e!r}); regenerate with "
                                   "`chatsearch train --arch expert`") from None
-        return cls(params, source=str(data.get("source", path.name)), kind_params=kinds)
+
+
+def expert_logits(expert: "ExpertGrounder", m: Map, landmark: str, relations, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """float32 [n]: ``expert`` 's logit at each point for its relation (a name per point), the
+    input of an ``expert_prior`` network (``LGN.mix``)."""
+    out = np.empty(len(x), np.float32)
+    rels = np.asarray(relations)
+    for r in np.unique(rels):
+        i = np.flatnonzero(rels == r)
+        p = expert.likelihood_at(str(r), landmark, m, x[i], y[i])
+        out[i] = np.log(p) - np.log1p(-p)
+    return out
 
 
 def make(params_file: str | None = None) -> ExpertGrounder:

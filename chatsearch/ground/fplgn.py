@@ -32,13 +32,14 @@ from torchvision.ops import roi_align  # noqa: E402
 from chatsearch.cache import MapLRU
 from chatsearch.errors import ChatsearchError, Interrupted, KindNotSupported
 from chatsearch.ground.base import WEIGHT_FILES, GrounderUnavailable, building_for, clip
+from chatsearch.ground.expert import expert_logits
 from chatsearch.ground.lgn import LGN, LGNConfig, RoIPooler, build_lgn
 from chatsearch.ground.semantics import check_relation, relations_for
 from chatsearch.ground.dihedral import dihedral_points, dihedral_relation_index, dihedral_window
 from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
 from chatsearch.paths import models_dir
 from chatsearch.vocab import RELATIONS, Observation
-from chatsearch.world.types import Grid, Map
+from chatsearch.world.types import LANDMARK_KINDS, Grid, Map
 
 WEIGHTS = {k: WEIGHT_FILES[k] for k in ("fplgn", "clgn")}
 MIN_MAP_M = 40.0
@@ -265,6 +266,15 @@ class LGNGrounder:
         self.kinds = tuple(self.meta.get("kinds", ("building",)))
         self.views = DIHEDRAL_VIEWS[:views]
 
+        self._prior = None
+        if net.cfg.expert_prior:  # the expert it was trained with rides in its metadata
+            from chatsearch.ground.expert import ExpertGrounder
+
+            try:
+                self._prior = ExpertGrounder.from_dict(self.meta["expert"])
+            except (KeyError, TypeError, ValueError):
+                raise GrounderUnavailable(f"{self.name} weights with the expert prior but without the expert's "
+                                          "parameters in their metadata; retrain them") from None
         self._rel = [dihedral_relation_index(k, mi) for k, mi in self.views]
         self._rel_t = [torch.from_numpy(r) for r in self._rel]
         self._encoder = _Encoder(net)
@@ -355,12 +365,28 @@ class LGNGrounder:
         net = self.net
         return net.head_rel(net.rel_encoder(torch.eye(len(RELATIONS))))
 
+    def _mixed(self, logits: torch.Tensor, r: torch.Tensor, prior) -> np.ndarray:
+        """The probability of the view-averaged ``logits`` [N] (relation indices ``r`` [N]):
+        with the expert prior, mixed with the expert's logits (``prior`` = (kind, logits [N]),
+        ``LGN.mix``)."""
+        if self._prior is not None:
+            kind, e = prior
+            logits = self.net.mix(logits, r, torch.full_like(r, LANDMARK_KINDS.index(kind)), torch.from_numpy(e))
+        return clip(torch.sigmoid(logits).double().numpy())
+
+    def _prior_logits(self, m: Map, landmark: str, relations, x, y):
+        """(kind, the expert's logit at each point for its relation) for ``_mixed``; None
+        without the expert prior."""
+        if self._prior is None:
+            return None
+        return m.landmark(landmark).kind, expert_logits(self._prior, m, landmark, relations, x, y)
+
     @torch.no_grad()
-    def _logits(self, pre: torch.Tensor, r: torch.Tensor) -> np.ndarray:
+    def _logits(self, pre: torch.Tensor, r: torch.Tensor, prior=None) -> np.ndarray:
         """The view-averaged probability at each point of ``pre`` [V, N, H] for the relation
         indices ``r`` [N] (into ``RELATIONS``): ``LGN.head`` with its relation half computed
         once per relation, every view in one pass, ``HEAD_BATCH`` rows (view, point) at a time;
-        the views' logits summed in view order."""
+        the views' logits summed in view order, then averaged (and mixed: ``_mixed``)."""
         V, N, H = pre.shape
         rel = self._relation_rows()
         idx = torch.stack([t[r] for t in self._rel_t]) if N else torch.zeros((V, 0), dtype=torch.long)
@@ -373,10 +399,10 @@ class LGNGrounder:
             for v in range(1, V):
                 s = s + lv[v]
             logits[j:j + step] = s
-        return clip(torch.sigmoid(logits / V).double().numpy())
+        return self._mixed(logits / V, r, prior)
 
     @torch.no_grad()
-    def _head(self, pre: torch.Tensor, relation: str) -> np.ndarray:
+    def _head(self, pre: torch.Tensor, relation: str, prior=None) -> np.ndarray:
         """``_logits`` for one relation at every point: each view adds its (relabelled)
         relation's row to all of its points."""
         r = RELATIONS.index(relation)
@@ -387,7 +413,7 @@ class LGNGrounder:
             lv = torch.cat([self.net.head_rest(torch.relu_(p[k:k + HEAD_BATCH] + row)).squeeze(1)
                             for k in range(0, len(p), HEAD_BATCH)] or [torch.zeros(0)])
             logits = lv if logits is None else logits + lv
-        return clip(torch.sigmoid(logits / len(pre)).double().numpy())
+        return self._mixed(logits / len(pre), torch.full((len(logits),), r), prior)
 
     def _grid_pre(self, m: Map, landmark: str, grid: Grid, should_stop=None) -> torch.Tensor:
         """``_map_pre`` at every cell centre of ``grid`` (cached: the costly first call)."""
@@ -401,7 +427,11 @@ class LGNGrounder:
         b = self._landmark(m, obs.landmark, obs.relation)
 
         def make():
-            return self._head(self._grid_pre(m, b.id, grid), obs.relation).reshape(grid.shape).astype(np.float32)
+            prior = None
+            if self._prior is not None:
+                p = self._prior.likelihood(Observation("target", obs.relation, b.id), m, grid).ravel()
+                prior = b.kind, (np.log(p) - np.log1p(-p)).astype(np.float32)
+            return self._head(self._grid_pre(m, b.id, grid), obs.relation, prior).reshape(grid.shape).astype(np.float32)
 
         return self._lik_cache.get(m, (b.id, grid, obs.relation), make).astype(np.float64)
 
@@ -428,7 +458,9 @@ class LGNGrounder:
 
     def likelihood_at(self, relation, landmark, m, x, y) -> np.ndarray:
         self._landmark(m, landmark, relation)
-        return self._head(self._map_pre(m, landmark, np.asarray(x, float), np.asarray(y, float)), relation)
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        prior = self._prior_logits(m, landmark, [relation] * len(x), x, y)
+        return self._head(self._map_pre(m, landmark, x, y), relation, prior)
 
     def likelihood_many(self, relations, landmark: str, m: Map, x, y) -> np.ndarray:
         """float64 (N,): ``likelihood_at`` of point ``i`` for ``relations[i]`` (a name per point),
@@ -444,7 +476,8 @@ class LGNGrounder:
             raise ValueError(f"{e.args[0]!r} is not a relation (one of {', '.join(RELATIONS)})") from None
         pr, back = np.unique(np.stack([inv.ravel(), r], 1), axis=0, return_inverse=True)
         pre = self._map_pre(m, landmark, xy[:, 0], xy[:, 1])
-        p = self._logits(pre[:, torch.from_numpy(pr[:, 0])], torch.from_numpy(pr[:, 1]))
+        prior = self._prior_logits(m, landmark, [RELATIONS[k] for k in pr[:, 1]], xy[pr[:, 0], 0], xy[pr[:, 0], 1])
+        p = self._logits(pre[:, torch.from_numpy(pr[:, 0])], torch.from_numpy(pr[:, 1]), prior)
         return p[back.ravel()]
 
 

@@ -28,6 +28,11 @@ Parts (assembled by ``build_lgn`` from pieces passed in):
   (metres / 100) -> ``[N, E]``.
 - **relation encoder**: one-hot relation ``[N, 14]`` -> dense -> ``[N, R]``.
 - **interaction head**: the two embeddings concatenated -> dense -> sigmoid ``[N]``.
+- **expert prior** (``expert_prior``, off by default): before the sigmoid, the head's logit
+  ``z`` becomes ``a z + b e``, ``e`` the fitted expert's logit at the query
+  (``chatsearch.ground.expert``) and ``(a, b)`` a learnt pair per kind of landmark and group of
+  relations (``PRIOR_GROUPS``: the four compass relations share one), so that the network
+  learns what the expert's fields miss rather than the fields themselves.
 
 The first head layer is split (``W [m; r] = W_m m + W_r r``) so a grounder can cache the
 relation-independent half per (map, landmark, grid): identical maths, a fraction of the cost.
@@ -43,9 +48,16 @@ from torch import nn
 from torchvision.ops import FeaturePyramidNetwork, roi_align
 
 from chatsearch.vocab import RELATIONS
+from chatsearch.world.types import LANDMARK_KINDS
 
 WINDOW_PX = 96
 WINDOW_CELL_M = 2.0
+#: the expert prior's groups of relations: the four compass relations share their weights (a
+#: dihedral turn of the window turns one into another), every other relation has its own
+PRIOR_GROUPS = tuple(dict.fromkeys("compass" if r in ("north of", "south of", "east of", "west of") else r
+                                   for r in RELATIONS))
+PRIOR_GROUP = torch.tensor([PRIOR_GROUPS.index("compass" if r in ("north of", "south of", "east of", "west of")
+                                               else r) for r in RELATIONS])
 
 
 @dataclass(frozen=True)
@@ -64,6 +76,7 @@ class LGNConfig:
     head_hidden: int = 128
     sampling_ratio: int = 1
     query_sample: bool = True         # the input channels sampled at the query go to the map encoder too
+    expert_prior: bool = False        # the logit mixes the head's with the expert's (``LGN.mix``)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -72,6 +85,7 @@ class LGNConfig:
     def from_dict(cls, d: dict) -> "LGNConfig":
         d = dict(d)
         d.setdefault("query_sample", False)  # files written before the option existed
+        d.setdefault("expert_prior", False)
         for k in ("widths", "roi_boxes_m"):
             if k in d:
                 d[k] = tuple(d[k])
@@ -162,6 +176,17 @@ class LGN(nn.Module):
         self.backbone, self.pooler = backbone, pooler
         self.map_encoder, self.rel_encoder = map_encoder, rel_encoder
         self.head_map, self.head_rel, self.head_rest = head_map, head_rel, head_rest
+        if cfg.expert_prior:  # per kind of landmark and group of relations: (head weight, expert weight)
+            mix = torch.zeros(len(LANDMARK_KINDS), len(PRIOR_GROUPS), 2)
+            mix[..., 0] = 1.0  # starts as the head alone: weights trained without the prior stay what they were
+            self.prior_mix = nn.Parameter(mix)
+
+    def mix(self, logits: torch.Tensor, relation: torch.Tensor, kind: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
+        """With ``expert_prior``: ``a * logits + b * prior``, (a, b) = ``prior_mix[kind, group of
+        relation]``; ``prior`` the expert's logit at each query for the relation as the map names
+        it (a compass relation's group is the same in every dihedral view). [N] each."""
+        w = self.prior_mix[kind.long(), PRIOR_GROUP.to(relation.device)[relation.long()]]
+        return w[:, 0] * logits + w[:, 1] * prior
 
     def features(self, maps: torch.Tensor):
         """[B, C, S, S] -> pyramid (cacheable per map and landmark); with ``query_sample`` the
@@ -210,9 +235,16 @@ class LGN(nn.Module):
         h = torch.relu(map_pre + self.head_rel(self.rel_encoder(onehot)))
         return self.head_rest(h).squeeze(1)
 
-    def forward(self, maps, batch_idx, q, relation) -> torch.Tensor:
-        """maps [B, 4, S, S], batch_idx [N], q [N, 2] (window px), relation [N] -> logits [N]."""
-        return self.head(self.map_embedding(self.features(maps), batch_idx, q), relation)
+    def forward(self, maps, batch_idx, q, relation, prior=None, kind=None) -> torch.Tensor:
+        """maps [B, 4, S, S], batch_idx [N], q [N, 2] (window px), relation [N] -> logits [N];
+        with ``expert_prior`` also ``prior`` [N] (the expert's logits) and ``kind`` [N] (index
+        into ``LANDMARK_KINDS``)."""
+        logits = self.head(self.map_embedding(self.features(maps), batch_idx, q), relation)
+        if self.cfg.expert_prior:
+            if prior is None or kind is None:
+                raise ValueError("a network with expert_prior needs the expert's logits and the landmark kinds")
+            logits = self.mix(logits, relation, kind, prior)
+        return logits
 
 
 def build_lgn(cfg: LGNConfig = LGNConfig()) -> LGN:

@@ -21,9 +21,11 @@ import torch
 from chatsearch.errors import ChatsearchError
 from chatsearch.ground.dihedral import dihedral_map, dihedral_relation, dihedral_relation_index, dihedral_window
 from chatsearch.lab.data import CrowdData, DataPaths, PointSet, load_crowd_csv, resolve_map
+from chatsearch.ground.expert import expert_logits
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
 from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
 from chatsearch.vocab import RELATIONS
+from chatsearch.world.types import LANDMARK_KINDS
 
 REL_INDEX = {r: i for i, r in enumerate(RELATIONS)}
 
@@ -37,13 +39,18 @@ class Image:
     rel: np.ndarray      # int64 [n]
     pos: np.ndarray      # float32 [n]
     n: np.ndarray        # float32 [n]
+    kind: int = 0        # index into LANDMARK_KINDS
+    prior: np.ndarray | None = None  # float32 [n]: the expert's logit (``expert_prior`` networks)
 
 
 def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = None,
-                dihedral: tuple[int, bool] = (0, False)) -> list[Image]:
+                dihedral: tuple[int, bool] = (0, False), expert=None) -> list[Image]:
     """Group a ``PointSet`` by (map, landmark) into rasterised images. ``dihedral`` rasterises
     the turned map itself: training turns images with the cheaper ``dihedral_image``, and this
-    slow path is the reference the tests hold it to."""
+    slow path is the reference the tests hold it to. With ``cfg.expert_prior`` each image also
+    carries ``expert`` 's logits at its points (``expert_logits``, on the map as it is)."""
+    if cfg.expert_prior and expert is None:
+        raise ValueError("an expert_prior network's images need the expert (images_from(..., expert=...))")
     out = []
     names, code = np.unique(points.landmark.astype(str), return_inverse=True)
     rank = np.empty(len(names), np.int64)  # buildings by number first (the order of older data), then the rest by id
@@ -58,6 +65,8 @@ def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = N
         m = resolve_map(points.maps[mi])
         x, y = points.x[idx].astype(float), points.y[idx].astype(float)
         rels = [RELATIONS[r] for r in points.relation[idx]]
+        kind = LANDMARK_KINDS.index(m.landmark(lm).kind)
+        prior = expert_logits(expert, m, lm, rels, x, y) if cfg.expert_prior else None
         rot, mirror = dihedral
         if rot or mirror:
             m, tf = dihedral_map(m, rot, mirror)
@@ -67,7 +76,7 @@ def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = N
         out.append(Image(lgn_input(m, lm, cfg, grid).astype(np.float16),
                          to_window_px(grid, x, y).astype(np.float32),
                          np.array([REL_INDEX[r] for r in rels], np.int64),
-                         points.pos[idx].astype(np.float32), points.n[idx].astype(np.float32)))
+                         points.pos[idx].astype(np.float32), points.n[idx].astype(np.float32), kind, prior))
     return out
 
 
@@ -85,7 +94,7 @@ def dihedral_image(img: Image, k: int, mirror: bool) -> Image:
     quarter turns counter-clockwise (``dihedral.dihedral_map``), without rasterising again
     (``dihedral.dihedral_window``), with its compass labels relabelled."""
     r, q = dihedral_window(img.raster, img.q, k, mirror)
-    return Image(r, q, _REL_MAP[(k % 4, bool(mirror))][img.rel], img.pos, img.n)
+    return Image(r, q, _REL_MAP[(k % 4, bool(mirror))][img.rel], img.pos, img.n, img.kind, img.prior)
 
 
 def collate(batch: list[Image], device) -> tuple:
@@ -95,13 +104,18 @@ def collate(batch: list[Image], device) -> tuple:
     rel = torch.from_numpy(np.concatenate([b.rel for b in batch]))
     pos = torch.from_numpy(np.concatenate([b.pos for b in batch]))
     n = torch.from_numpy(np.concatenate([b.n for b in batch]))
-    return tuple(t.to(device) for t in (maps, bi, q, rel, pos, n))
+    kind = torch.from_numpy(np.concatenate([np.full(len(b.q), b.kind) for b in batch]))
+    prior = (torch.from_numpy(np.concatenate([b.prior for b in batch])) if all(b.prior is not None for b in batch)
+             else torch.zeros(len(q)))
+    return tuple(t.to(device) for t in (maps, bi, q, rel, pos, n, kind, prior))
 
 
 def batch_nll(net: LGN, batch, device) -> tuple[torch.Tensor, float]:
     """(sum of per-judgement NLL, number of judgements)."""
-    maps, bi, q, rel, pos, n = collate(batch, device)
-    logits = net(maps, bi, q, rel)
+    maps, bi, q, rel, pos, n, kind, prior = collate(batch, device)
+    if net.cfg.expert_prior and any(b.prior is None for b in batch):
+        raise ValueError("an expert_prior network needs images with the expert's logits")
+    logits = net(maps, bi, q, rel, prior, kind)
     target = pos / n
     loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, target, weight=n, reduction="sum")
     return loss, float(n.sum())
@@ -117,6 +131,34 @@ def evaluate_images(net: LGN, images: list[Image], device, batch_images: int) ->
         loss, n = batch_nll(net, images[k:k + batch_images], device)
         tot += float(loss); cnt += n
     return tot / max(cnt, 1.0)
+
+
+def fit_prior_mix(net: LGN, images: list[Image], device, batch_images: int) -> float:
+    """Set an ``expert_prior`` network's mix (``LGN.prior_mix``) to the maximum-likelihood weight
+    pairs for its head's logits as they are, on ``images`` (the network itself unchanged):
+    where weights trained without the prior start, so that training begins from the best
+    combination of the two instead of the head alone. Returns the training NLL it reaches."""
+    net.eval()
+    parts = []
+    with torch.no_grad():
+        for k in range(0, len(images), batch_images):
+            maps, bi, q, rel, pos, n, kind, prior = collate(images[k:k + batch_images], device)
+            parts.append((net.head(net.map_embedding(net.features(maps), bi, q), rel), rel, kind, prior, pos, n))
+    logits, rel, kind, prior, pos, n = (torch.cat(t) for t in zip(*parts))
+    target = pos / n
+    opt = torch.optim.LBFGS([net.prior_mix], max_iter=200, line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(net.mix(logits, rel, kind, prior), target,
+                                                                    weight=n, reduction="sum") / n.sum()
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+    final = float(closure().detach())
+    net.prior_mix.grad = None
+    return final
 
 
 @dataclass
@@ -145,9 +187,11 @@ class TrainConfig:
     threads: int | None = None
     crowd: str | None = None  # stage 3's judgements: a crowd CSV (default: the simulated training crowd)
     kinds: bool = False  # stages 1-2 also on the synthetic data about streets, intersections and places
+    expert: dict | None = None  # expert_prior networks: the expert's parameters (``ExpertGrounder.to_dict``)
 
     def to_dict(self) -> dict:
         d = asdict(self)
+        d["expert"] = d["expert"] is not None  # the parameters themselves ride in the weights' own "expert" entry
         d["stage"] = {str(k): asdict(v) if not isinstance(v, dict) else v for k, v in self.stage.items()}
         return d
 
@@ -157,6 +201,13 @@ def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig,
     uses ``crowd`` when given (``tcfg.crowd`` already read), else reads ``tcfg.crowd`` or the
     simulated training crowd."""
     rng = np.random.default_rng([tcfg.seed, stage])
+    expert = None
+    if lcfg.expert_prior:
+        from chatsearch.ground.expert import ExpertGrounder
+
+        if tcfg.expert is None:
+            raise ChatsearchError("an expert_prior network trains with the expert's parameters (TrainConfig.expert)")
+        expert = ExpertGrounder.from_dict(tcfg.expert)
     if stage in (1, 2):
         files = [paths.stage1 if stage == 1 else paths.stage2]
         if tcfg.kinds:  # each file's last 10 % of maps (towns) validates
@@ -166,8 +217,8 @@ def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig,
             ps = PointSet.load(f)
             n_maps = len(ps.maps)
             n_val = max(1, n_maps // 10)
-            train += images_from(ps, lcfg, set(range(n_maps - n_val)))
-            val += images_from(ps, lcfg, set(range(n_maps - n_val, n_maps)))
+            train += images_from(ps, lcfg, set(range(n_maps - n_val)), expert=expert)
+            val += images_from(ps, lcfg, set(range(n_maps - n_val, n_maps)), expert=expert)
         if tcfg.max_images:
             train, val = train[:tcfg.max_images], val[:max(2, tcfg.max_images // 4)]
         return (lambda epoch: train), val
@@ -179,8 +230,8 @@ def stage_data(stage: int, paths: DataPaths, lcfg: LGNConfig, tcfg: TrainConfig,
                               f"(its validation split is by region); this file has {len(regions)}")
     val_idx = set(rng.choice(len(regions), size=min(tcfg.val_regions, len(regions) - 1), replace=False).tolist())
     tr_idx = set(range(len(regions))) - val_idx
-    val = images_from(ps, lcfg, val_idx)
-    train = images_from(ps, lcfg, tr_idx)
+    val = images_from(ps, lcfg, val_idx, expert=expert)
+    train = images_from(ps, lcfg, tr_idx, expert=expert)
     if tcfg.max_images:
         train, val = train[:tcfg.max_images], val[:max(2, tcfg.max_images // 4)]
     return (lambda epoch: train), val
@@ -191,18 +242,24 @@ def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
     """Train through ``tcfg.stages``; yields events:
 
     ``{"event": "stage", "stage", "train_images", "val_images"}``,
+    ``{"event": "mix", "stage", "train_nll"}`` (an ``expert_prior`` network from weights without
+    the prior: its mix fitted to them, ``fit_prior_mix``),
     ``{"event": "batch", "stage", "epoch", "done", "total"}``,
     ``{"event": "epoch", "stage", "epoch", "train_nll", "val_nll", "best", "lr"}``,
     ``{"event": "checkpoint", "stage", "epoch", "val_nll", "model", "history"}`` (a new best),
     ``{"event": "done", "model": LGN, "history": [...], "wall_s"}``."""
-    lcfg = lcfg or LGNConfig(arch=tcfg.arch)
+    lcfg = lcfg or LGNConfig(arch=tcfg.arch, expert_prior=tcfg.expert is not None)
     torch.manual_seed(tcfg.seed)
     np.random.seed(tcfg.seed)
     if tcfg.threads:
         torch.set_num_threads(tcfg.threads)
     device = torch.device(tcfg.device)
     net = build_lgn(lcfg).to(device)
+    fit_mix = False
     if init_state:
+        if lcfg.expert_prior and "prior_mix" not in init_state:  # weights trained without the prior: its mix
+            init_state = {**init_state, "prior_mix": net.prior_mix.detach().clone()}  # fitted first (fit_prior_mix)
+            fit_mix = True
         net.load_state_dict(init_state)
     history = []
     t0 = time.perf_counter()
@@ -211,6 +268,10 @@ def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
         get_train, val = stage_data(stage, paths, lcfg, tcfg, crowd)
         first = get_train(0)
         yield {"event": "stage", "stage": stage, "train_images": len(first), "val_images": len(val)}
+        if fit_mix:
+            nll = fit_prior_mix(net, first, device, tcfg.batch_images)
+            fit_mix = False
+            yield {"event": "mix", "stage": stage, "train_nll": nll}
         opt = torch.optim.Adam(net.parameters(), lr=sc.lr)
         sched = torch.optim.lr_scheduler.StepLR(opt, step_size=sc.step, gamma=sc.gamma)
         best, best_state, since = float("inf"), None, 0
