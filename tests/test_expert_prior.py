@@ -176,3 +176,18 @@ def test_cli_expert_prior_is_for_the_networks(capsys):
     assert main(["train", "--arch", "expert", "--expert-prior"]) == 2
     err = capsys.readouterr().err.strip()
     assert "--expert-prior is for" in err and len(err.splitlines()) == 1
+
+
+def test_fine_tuning_weights_with_the_prior_keeps_it_and_its_expert(nets):
+    import argparse
+
+    from chatsearch.cli.train import _init_state
+
+    plain, mixed = nets
+    args = argparse.Namespace()
+    expert = make().to_dict()
+    assert torch.equal(_init_state(args, mixed, {"expert": expert})["prior_mix"], mixed.prior_mix)
+    assert args.expert_prior and args.prior_expert == expert
+    other = argparse.Namespace()
+    assert "prior_mix" not in _init_state(other, plain, {})
+    assert not getattr(other, "expert_prior", False)

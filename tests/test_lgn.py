@@ -187,8 +187,11 @@ def test_shipped_weights_ground_a_real_map(arch):
 
     g = LGNGrounder.load(arch, models_dir() / f"{arch}.safetensors")
     assert g.meta["arch"] == arch and g.meta["data_digest"]
-    # the whole curriculum, or (FP-LGN of 0.3.0) stages 2-3 on every kind from weights that had it
-    assert g.meta["stages"] == [1, 2, 3] or (g.meta["stages"] == [2, 3] and g.meta["init"] and "street" in g.kinds)
+    # the whole curriculum, or (FP-LGN of 0.3.0) fine-tuned on every kind from weights that had it,
+    # with the expert prior (the expert it mixes in riding in its metadata)
+    assert g.meta["stages"] == [1, 2, 3] or (g.meta["stages"] in ([2, 3], [3]) and g.meta["init"] and "street" in g.kinds)
+    if g.net.cfg.expert_prior:
+        assert g._prior is not None and g._prior.kind_params
     m = load_map()
     grid = Grid.for_map(m, 4.0)
     near = g.likelihood(Observation("bag", "near", "building 3"), m, grid)

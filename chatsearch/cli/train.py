@@ -44,7 +44,7 @@ def _train(args) -> int:
     if args.arch != "expert" and args.init:  # check the file before any long work
         from chatsearch.ground.fplgn import load_weights
 
-        init = load_weights(args.init, args.arch)[0].state_dict()
+        init = _init_state(args, *load_weights(args.init, args.arch))
     elif args.arch != "expert" and ((args.crowd and args.stage == "3") or (args.kinds and args.stage in ("3", "2+3"))):
         from chatsearch.ground.fplgn import WEIGHTS, load_weights
         from chatsearch.paths import models_dir
@@ -54,7 +54,7 @@ def _train(args) -> int:
             raise ChatsearchError(f"{shipped}: no shipped {args.arch} weights to start stage 3 from; "
                                   "give --init FILE or train the whole curriculum with --stage all")
         args.init = str(shipped)
-        init = load_weights(shipped, args.arch)[0].state_dict()
+        init = _init_state(args, *load_weights(shipped, args.arch))
     out = Path(args.out) if args.out else runs_dir()
     if args.arch != "expert" and crowd is not None and args.stage == "3":
         paths = None  # stage 3 on the user's crowd needs none of the simulated data
@@ -196,6 +196,14 @@ def _train_parser(args) -> int:
     return 0
 
 
+def _init_state(args, net, meta) -> dict:
+    """The starting weights' state; weights with the expert prior keep it, and the expert they
+    mix in (from their metadata)."""
+    if net.cfg.expert_prior:
+        args.expert_prior, args.prior_expert = True, meta.get("expert")
+    return net.state_dict()
+
+
 def _train_lgn(args, paths, out, init, crowd=None, kinds=("building",)):
     from pathlib import Path
 
@@ -223,10 +231,10 @@ def _train_lgn(args, paths, out, init, crowd=None, kinds=("building",)):
                                      v.batch_images) for k, v in tcfg.stage.items()}
     if getattr(args, "small", False):
         tcfg.max_images = 16
-    if getattr(args, "expert_prior", False):  # the shipped expert's parameters, kept in the weights' metadata
-        from chatsearch.ground.expert import make as make_expert
+    if getattr(args, "expert_prior", False):  # the starting weights' expert, else the shipped one's parameters,
+        from chatsearch.ground.expert import make as make_expert  # kept in the weights' metadata
 
-        tcfg.expert = make_expert().to_dict()
+        tcfg.expert = getattr(args, "prior_expert", None) or make_expert().to_dict()
     name = args.name or args.arch
     from chatsearch.registry import file_digest
 

@@ -243,7 +243,7 @@ def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
 
     ``{"event": "stage", "stage", "train_images", "val_images"}``,
     ``{"event": "mix", "stage", "train_nll"}`` (an ``expert_prior`` network from weights without
-    the prior: its mix fitted to them, ``fit_prior_mix``),
+    the prior: its mix fitted to them on the stage's training images, ``fit_prior_mix``),
     ``{"event": "batch", "stage", "epoch", "done", "total"}``,
     ``{"event": "epoch", "stage", "epoch", "train_nll", "val_nll", "best", "lr"}``,
     ``{"event": "checkpoint", "stage", "epoch", "val_nll", "model", "history"}`` (a new best),
@@ -268,8 +268,8 @@ def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
         get_train, val = stage_data(stage, paths, lcfg, tcfg, crowd)
         first = get_train(0)
         yield {"event": "stage", "stage": stage, "train_images": len(first), "val_images": len(val)}
-        if fit_mix:
-            nll = fit_prior_mix(net, first, device, tcfg.batch_images)
+        if fit_mix:  # on the training images (fitted on the 3 validation regions instead, the pairs scattered
+            nll = fit_prior_mix(net, first, device, tcfg.batch_images)  # and the held-out NLL was worse)
             fit_mix = False
             yield {"event": "mix", "stage": stage, "train_nll": nll}
         opt = torch.optim.Adam(net.parameters(), lr=sc.lr)
