@@ -1,0 +1,94 @@
+"""How much the expert prior's pairs help on the stage-3 validation regions, per kind of landmark.
+
+Scores the simulated training crowd (buildings and every other kind) with the expert and an
+FP-LGN without the prior (``--weights``, default the shipped every-kind network), splits it into training and validation regions as ``chatsearch train`` does (seed 0),
+fits the pair (head weight, expert weight) per kind and group of relations on the training
+regions (shrunk towards the expert alone by ``--shrink`` values), and prints the validation NLL
+of the expert, the network and each mix.
+
+    .venv/bin/python scripts/prior_mix_validation.py [--weights FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+
+from chatsearch.ground.expert import make
+from chatsearch.ground.fplgn import LGNGrounder
+from chatsearch.ground.lgn import PRIOR_GROUP
+from chatsearch.lab.data import CrowdData, build_data, load_crowd_csv
+from chatsearch.lab.evaluate import evaluate, judgement_kinds
+from chatsearch.vocab import RELATIONS
+from chatsearch.world.types import LANDMARK_KINDS
+
+
+def logits_from_nll(nll: np.ndarray, label: np.ndarray) -> np.ndarray:
+    p = np.exp(-nll)
+    p = np.clip(np.where(label == 1, p, 1 - p), 1e-7, 1 - 1e-7)
+    return np.log(p / (1 - p))
+
+
+def bce(z: np.ndarray, y: np.ndarray) -> float:
+    return float(np.mean(np.logaddexp(0, z) - y * z))
+
+
+def fit_pair(N, E, y, shrink: float) -> np.ndarray:
+    X, t = torch.tensor(np.stack([N, E], 1)), torch.tensor(y)
+    home = torch.tensor([0.0, 1.0], dtype=torch.float64)
+    w = home.clone().requires_grad_(True)
+    opt = torch.optim.LBFGS([w], max_iter=100, line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(X @ w, t) + shrink * ((w - home) ** 2).sum()
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+    return w.detach().numpy()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--weights", default=None, help="FP-LGN weights without the expert prior (default: the shipped)")
+    ap.add_argument("--shrink", type=float, nargs="*", default=[0.0, 1e-3, 1e-2, 1e-1])
+    ap.add_argument("--val-regions", type=int, default=3)
+    args = ap.parse_args()
+    paths = build_data()
+    crowd = CrowdData.concat([load_crowd_csv(paths.crowd_train), load_crowd_csv(paths.kinds_train)])
+    g = LGNGrounder.load("fplgn", args.weights)  # None: the shipped weights
+    if g.net.cfg.expert_prior:
+        raise SystemExit(f"{args.weights}: already has the expert prior; give weights without it")
+    ev = evaluate({"expert": make(), "network": g}, crowd)
+    y = np.asarray(crowd.label, float)
+    E, N = logits_from_nll(ev.nll["expert"], y), logits_from_nll(ev.nll["network"], y)
+    kind = judgement_kinds(crowd).astype(str)
+    region = np.asarray(crowd.region).astype(str)
+    regions = sorted(set(region))  # as lab/train.py: stage_data picks stage 3's validation regions
+    rng = np.random.default_rng([0, 3])
+    val_names = [regions[i] for i in rng.choice(len(regions), size=args.val_regions, replace=False)]
+    val = np.isin(region, val_names)
+    grp = np.array([int(PRIOR_GROUP[RELATIONS.index(r)]) for r in crowd.relation])
+    print(f"validation regions: {', '.join(val_names)} ({val.sum()} judgements)")
+    for k in LANDMARK_KINDS:
+        on = kind == k
+        if not (on & val).any():
+            continue
+        cols = []
+        for lam in args.shrink:
+            z = np.empty(len(y))
+            for gi in np.unique(grp[on]):
+                tr, va = on & ~val & (grp == gi), on & val & (grp == gi)
+                a, b = fit_pair(N[tr], E[tr], y[tr], lam)
+                z[va] = a * N[va] + b * E[va]
+            v = on & val
+            cols.append(f"mix (shrink {lam:g}) {bce(z[v], y[v]):.4f}")
+        v = on & val
+        print(f"{k:12s} n {v.sum():6d}  expert {bce(E[v], y[v]):.4f}  network {bce(N[v], y[v]):.4f}  " + "  ".join(cols))
+
+
+if __name__ == "__main__":
+    main()
