@@ -3,8 +3,9 @@
 Scores the simulated training crowd (buildings and every other kind) with the expert and an
 FP-LGN without the prior (``--weights``, default the shipped every-kind network), splits it into training and validation regions as ``chatsearch train`` does (seed 0),
 fits the pair (head weight, expert weight) per kind and group of relations on the training
-regions (shrunk towards the expert alone by ``--shrink`` values), and prints the validation NLL
-of the expert, the network and each mix.
+regions (shrunk towards the expert alone by ``--shrink`` values), and prints the expert's and
+the network's NLL on the training and the validation regions and each mix's on the validation
+regions.
 
     .venv/bin/python scripts/prior_mix_validation.py [--weights FILE]
 """
@@ -86,8 +87,9 @@ def main() -> None:
                 z[va] = a * N[va] + b * E[va]
             v = on & val
             cols.append(f"mix (shrink {lam:g}) {bce(z[v], y[v]):.4f}")
-        v = on & val
-        print(f"{k:12s} n {v.sum():6d}  expert {bce(E[v], y[v]):.4f}  network {bce(N[v], y[v]):.4f}  " + "  ".join(cols))
+        v, t = on & val, on & ~val
+        print(f"{k:12s} training regions: expert {bce(E[t], y[t]):.4f} network {bce(N[t], y[t]):.4f} | validation "
+              f"(n {v.sum()}): expert {bce(E[v], y[v]):.4f} network {bce(N[v], y[v]):.4f}  " + "  ".join(cols))
 
 
 if __name__ == "__main__":
