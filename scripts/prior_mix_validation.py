@@ -90,6 +90,33 @@ def main() -> None:
         v, t = on & val, on & ~val
         print(f"{k:12s} training regions: expert {bce(E[t], y[t]):.4f} network {bce(N[t], y[t]):.4f} | validation "
               f"(n {v.sum()}): expert {bce(E[v], y[v]):.4f} network {bce(N[v], y[v]):.4f}  " + "  ".join(cols))
+    # streets on the training regions: inside and outside the network's window, by street length
+    on = (kind == "street") & ~val
+    inside, length = _window_and_length(crowd, on, g.net.cfg)
+    nll_e, nll_n = ev.nll["expert"][on], ev.nll["network"][on]
+    for name, sel in (("inside the window", inside), ("outside the window", ~inside), ("streets < 100 m", length < 100),
+                      ("streets 100-200 m", (length >= 100) & (length < 200)), ("streets >= 200 m", length >= 200)):
+        print(f"street, training regions, {name:20s} n {sel.sum():6d}  expert {nll_e[sel].mean():.4f}  "
+              f"network {nll_n[sel].mean():.4f}")
+
+
+def _window_and_length(crowd, on, cfg):
+    """Per selected judgement: whether it lies inside its landmark's window, and the landmark's length."""
+    from chatsearch.ground.window import landmark_window
+    from chatsearch.world.regions import load_region
+
+    reg, lm = np.asarray(crowd.region)[on], np.asarray(crowd.landmark)[on]
+    x, y = np.asarray(crowd.x)[on], np.asarray(crowd.y)[on]
+    inside, length = np.zeros(len(x), bool), np.zeros(len(x))
+    for r, name in set(zip(reg, lm)):
+        i = (reg == r) & (lm == name)
+        m = load_region(str(r))
+        w = landmark_window(m, str(name), cfg)
+        x0, y0 = w.origin
+        side = w.cell * w.shape[0]
+        inside[i] = (x[i] >= x0) & (x[i] < x0 + side) & (y[i] >= y0) & (y[i] < y0 + side)
+        length[i] = m.landmark(str(name)).geometry.length
+    return inside, length
 
 
 if __name__ == "__main__":
