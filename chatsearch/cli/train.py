@@ -24,6 +24,8 @@ def _train(args) -> int:
         raise ChatsearchError("--kinds is for --arch expert, fplgn or clgn")
     if getattr(args, "expert_prior", False) and args.arch not in ("fplgn", "clgn"):
         raise ChatsearchError("--expert-prior is for --arch fplgn or clgn")
+    if getattr(args, "follow_street", None) is not None and (args.arch not in ("fplgn", "clgn") or args.follow_street < 20):
+        raise ChatsearchError("--follow-street M is for --arch fplgn or clgn, with M at least 20 (metres)")
     if args.arch == "parser":
         return _train_parser(args)
     if args.stage is None:  # a crowd of one's own: stage 3 from the shipped weights; else the curriculum
@@ -201,6 +203,8 @@ def _init_state(args, net, meta) -> dict:
     mix in (from their metadata)."""
     if net.cfg.expert_prior:
         args.expert_prior, args.prior_expert = True, meta.get("expert")
+    if net.cfg.follow_m and not getattr(args, "follow_street", None):
+        args.follow_street = net.cfg.follow_m
     return net.state_dict()
 
 
@@ -223,7 +227,7 @@ def _train_lgn(args, paths, out, init, crowd=None, kinds=("building",)):
         device = args.device
     stages = {"all": (1, 2, 3), "2+3": (2, 3)}.get(args.stage) or (int(args.stage),)
     tcfg = TrainConfig(arch=args.arch, stages=stages, seed=args.seed, device=device, crowd=args.crowd,
-                       kinds=tuple(kinds) != ("building",))
+                       kinds=tuple(kinds) != ("building",), follow_m=float(getattr(args, "follow_street", None) or 0.0))
     if tcfg.kinds and init is not None:  # fine-tuning on every kind: stage 3's rate as measured for crowd b
         tcfg.stage = {**tcfg.stage, 2: StageConfig(10, 5e-4, batch_images=2), 3: StageConfig(30, 5e-4, batch_images=2)}
     if args.epochs or args.lr:
@@ -306,6 +310,9 @@ def add(sub) -> None:
     t.add_argument("--expert-prior", action="store_true", help="FP-LGN / C-LGN: mix the network's logit with the "
                    "shipped expert's, a weight pair per kind of landmark and relation learnt with the network "
                    "(starting from weights without it: the head alone at first)")
+    t.add_argument("--follow-street", type=float, default=None, metavar="M",
+                   help="FP-LGN / C-LGN: see a street in windows along it, one per stretch of M metres, each "
+                        "point in its stretch's window (default: one window at the street's centroid)")
     t.add_argument("--restarts", type=int, default=2, help="expert fit: optimiser starts per relation")
     t.add_argument("--seed", type=int, default=0)
     data_args(t)

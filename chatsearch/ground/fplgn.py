@@ -36,7 +36,7 @@ from chatsearch.ground.expert import expert_logits
 from chatsearch.ground.lgn import LGN, LGNConfig, RoIPooler, build_lgn
 from chatsearch.ground.semantics import check_relation, relations_for
 from chatsearch.ground.dihedral import dihedral_points, dihedral_relation_index, dihedral_window
-from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
+from chatsearch.ground.window import anchor_of, landmark_window, lgn_input, street_anchors, to_window_px
 from chatsearch.paths import models_dir
 from chatsearch.vocab import RELATIONS, Observation
 from chatsearch.world.types import LANDMARK_KINDS, Grid, Map
@@ -324,27 +324,41 @@ class LGNGrounder:
         return lm
 
     @torch.no_grad()
-    def _pyramids(self, m: Map, landmark: str) -> _Landmark:
-        """The landmark's window, the pyramid of every view (one backbone pass over the views as a
-        batch) and the query-independent encoder parts; cached per (map, landmark)."""
+    def _pyramids(self, m: Map, landmark: str, anchor: int | None = None) -> _Landmark:
+        """The landmark's window (or its ``anchor`` th along a followed street,
+        ``window.street_anchors``), the pyramid of every view (one backbone pass over the views
+        as a batch) and the query-independent encoder parts; cached per (map, landmark, window)."""
         b = self._landmark(m, landmark)
 
         def make():
             self._check(m)
-            grid = landmark_window(m, b.id, self.net.cfg)
-            x = lgn_input(m, b.id, self.net.cfg, grid)
+            centre = None if anchor is None else street_anchors(m, b.id, self.net.cfg)[anchor]
+            grid = landmark_window(m, b.id, self.net.cfg, centre)
+            x = lgn_input(m, b.id, self.net.cfg, grid, centre)
             none = np.zeros((0, 2), np.float32)
             batch = np.stack([dihedral_window(x, none, k, mi)[0] for k, mi in self.views])
             feats = self.net.features(torch.from_numpy(batch))
             return _Landmark(grid, feats, self._encoder.prepare(feats) if self._encoder.ok else None)
 
-        return self._pyramid_cache.get(m, b.id, make)
+        return self._pyramid_cache.get(m, b.id if anchor is None else (b.id, anchor), make)
 
     @torch.no_grad()
     def _map_pre(self, m: Map, landmark: str, x: np.ndarray, y: np.ndarray, should_stop=None) -> torch.Tensor:
         """Per view, the relation-independent head input of each point, [V, N, H], ``BATCH``
-        points at a time; ``should_stop()`` true between batches raises ``Interrupted``."""
-        lm = self._pyramids(m, landmark)
+        points at a time, each point in its window (``window.anchor_of``); ``should_stop()``
+        true between batches raises ``Interrupted``."""
+        which = anchor_of(m, self._landmark(m, landmark).id, self.net.cfg, x, y)
+        if which is None:
+            return self._window_pre(self._pyramids(m, landmark), x, y, should_stop, landmark)
+        out = torch.empty((len(self.views), len(x), self.net.cfg.head_hidden))
+        for a in np.unique(which):
+            i = np.flatnonzero(which == a)
+            out[:, torch.from_numpy(i)] = self._window_pre(self._pyramids(m, landmark, int(a)), x[i], y[i], should_stop,
+                                                           landmark)
+        return out
+
+    def _window_pre(self, lm: _Landmark, x: np.ndarray, y: np.ndarray, should_stop, landmark: str) -> torch.Tensor:
+        """``_map_pre`` of points all seen in the one window ``lm``."""
         q0 = to_window_px(lm.window, x, y).astype(np.float32)
         out = torch.empty((len(self.views), len(q0), self.net.cfg.head_hidden))
         for v, (k, mi) in enumerate(self.views):

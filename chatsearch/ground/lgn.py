@@ -77,6 +77,7 @@ class LGNConfig:
     sampling_ratio: int = 1
     query_sample: bool = True         # the input channels sampled at the query go to the map encoder too
     expert_prior: bool = False        # the logit mixes the head's with the expert's (``LGN.mix``)
+    follow_m: float = 0.0             # > 0: a street is seen in windows along it, one per stretch this long
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -86,6 +87,7 @@ class LGNConfig:
         d = dict(d)
         d.setdefault("query_sample", False)  # files written before the option existed
         d.setdefault("expert_prior", False)
+        d.setdefault("follow_m", 0.0)
         for k in ("widths", "roi_boxes_m"):
             if k in d:
                 d[k] = tuple(d[k])

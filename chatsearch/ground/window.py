@@ -12,18 +12,52 @@ from chatsearch.world.raster import DISTANCE_CLIP, DISTANCE_SCALE_M, distance_ch
 from chatsearch.world.types import Grid, Map
 
 
-def _centre(m: Map, landmark: str):
-    """The window's centre: a building's footprint centroid, another kind's geometry centroid
-    (for a street, of its centre lines)."""
+def _centre(m: Map, landmark: str, anchor=None):
+    """The window's centre: ``anchor`` (x, y) when given (a stretch of a street, ``street_anchors``),
+    else a building's footprint centroid, another kind's geometry centroid (for a street, of its
+    centre lines)."""
+    if anchor is not None:
+        return shapely.Point(float(anchor[0]), float(anchor[1]))
     lm = m.landmark(landmark)
     return shapely.centroid(lm.footprint if lm.kind == "building" else lm.geometry)
 
 
-def landmark_window(m: Map, landmark: str, cfg: LGNConfig) -> Grid:
-    """The network's input grid: ``window_px`` cells of ``cell_m`` centred on the landmark's centroid."""
-    c = _centre(m, landmark)
+def landmark_window(m: Map, landmark: str, cfg: LGNConfig, anchor=None) -> Grid:
+    """The network's input grid: ``window_px`` cells of ``cell_m`` centred on the landmark's
+    centroid (or on ``anchor``)."""
+    c = _centre(m, landmark, anchor)
     half = cfg.window_px * cfg.cell_m / 2.0
     return Grid((c.x - half, c.y - half), cfg.cell_m, (cfg.window_px, cfg.window_px))
+
+
+def street_anchors(m: Map, landmark: str, cfg: LGNConfig) -> np.ndarray | None:
+    """float64 [K, 2]: with ``cfg.follow_m`` > 0, the window centres along a street: the
+    midpoints of its ``K = ceil(length / follow_m)`` equal stretches (measured along its centre
+    lines); None for another kind or without ``follow_m`` (one window at the centroid)."""
+    if not cfg.follow_m:
+        return None
+    lm = m.landmark(landmark)
+    if lm.kind != "street":
+        return None
+    key = ("street_anchors", lm.id, cfg.follow_m)
+    if key not in m._cache:
+        line = lm.geometry
+        k = max(1, int(np.ceil(line.length / cfg.follow_m)))
+        d = (np.arange(k) + 0.5) * line.length / k
+        m._cache[key] = shapely.get_coordinates(shapely.line_interpolate_point(line, d)).astype(np.float64)
+    return m._cache[key]
+
+
+def anchor_of(m: Map, landmark: str, cfg: LGNConfig, x, y) -> np.ndarray | None:
+    """int64 [N]: for each point, the ``street_anchors`` window it is seen in: that of the
+    stretch holding the street's point nearest it; None where the landmark has one window."""
+    anchors = street_anchors(m, landmark, cfg)
+    if anchors is None:
+        return None
+    line = m.landmark(landmark).geometry
+    d = shapely.line_locate_point(line, shapely.points(np.asarray(x, float), np.asarray(y, float)))
+    k = len(anchors)
+    return np.clip((np.asarray(d) / max(line.length, 1e-9) * k).astype(np.int64), 0, k - 1)
 
 
 def street_normal(m: Map, street) -> np.ndarray:
@@ -76,13 +110,13 @@ def landmark_axes(m: Map, landmark: str) -> np.ndarray:
     return np.stack([entrance, _unit(f.front("street").normals[0])])
 
 
-def pose_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
+def pose_channels(m: Map, landmark: str, grid: Grid, anchor=None) -> np.ndarray:
     """float32 [4, H, W]: each cell centre's coordinates in the landmark's two facing frames
     (``landmark_axes``): along and across the entrance side, along and across the street side,
-    measured from the landmark's centroid (metres / ``DISTANCE_SCALE_M``, clipped to
+    measured from the landmark's centroid, or ``anchor`` (metres / ``DISTANCE_SCALE_M``, clipped to
     +-``DISTANCE_CLIP``). With them, "in front of" and "behind" are a matter of sign near the
     landmark instead of a direction the network must infer from the whole window."""
-    c = _centre(m, landmark)
+    c = _centre(m, landmark, anchor)
     X, Y = grid.centers()
     dx, dy = X - c.x, Y - c.y
     out = np.empty((4,) + grid.shape, dtype=np.float32)
@@ -143,15 +177,16 @@ def compass_channels(m: Map, landmark: str, grid: Grid) -> np.ndarray:
     return out
 
 
-def lgn_input(m: Map, landmark: str, cfg: LGNConfig, grid: Grid | None = None) -> np.ndarray:
+def lgn_input(m: Map, landmark: str, cfg: LGNConfig, grid: Grid | None = None, anchor=None) -> np.ndarray:
     """The network input on the landmark's window: float32 [in_channels, S, S] = the four
     ``rasterize`` channels, then (with 8 or more channels) the four ``distance_channels``, then
     (with 10 or more) the two ``reference_channels`` (its own entrances, its front road), then
     (with 14 or more) the four ``pose_channels``, then (with 19 or 25) the five
-    ``facing_channels``, then (with 25, the default) the six ``compass_channels``."""
+    ``facing_channels``, then (with 25, the default) the six ``compass_channels``. ``anchor``:
+    the window's centre when it is not the landmark's centroid (``street_anchors``)."""
     if cfg.in_channels not in (4, 8, 10, 14, 19, 25):
         raise ValueError(f"in_channels must be 4, 8, 10, 14, 19 or 25, not {cfg.in_channels}")
-    grid = grid or landmark_window(m, landmark, cfg)
+    grid = grid or landmark_window(m, landmark, cfg, anchor)
     binary = rasterize(m, landmark, grid)
     if cfg.in_channels == 4:
         return binary
@@ -159,7 +194,7 @@ def lgn_input(m: Map, landmark: str, cfg: LGNConfig, grid: Grid | None = None) -
     if cfg.in_channels >= 10:
         parts.append(reference_channels(m, landmark, grid))
     if cfg.in_channels >= 14:
-        parts.append(pose_channels(m, landmark, grid))
+        parts.append(pose_channels(m, landmark, grid, anchor))
     if cfg.in_channels >= 19:
         parts.append(facing_channels(m, landmark, grid))
     if cfg.in_channels == 25:

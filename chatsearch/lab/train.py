@@ -23,7 +23,7 @@ from chatsearch.ground.dihedral import dihedral_map, dihedral_relation, dihedral
 from chatsearch.lab.data import CrowdData, DataPaths, PointSet, load_crowd_csv, resolve_map
 from chatsearch.ground.expert import expert_logits
 from chatsearch.ground.lgn import LGN, LGNConfig, build_lgn
-from chatsearch.ground.window import landmark_window, lgn_input, to_window_px
+from chatsearch.ground.window import anchor_of, landmark_window, lgn_input, street_anchors, to_window_px
 from chatsearch.vocab import RELATIONS
 from chatsearch.world.types import LANDMARK_KINDS
 
@@ -67,16 +67,24 @@ def images_from(points: PointSet, cfg: LGNConfig, keep_maps: set[int] | None = N
         rels = [RELATIONS[r] for r in points.relation[idx]]
         kind = LANDMARK_KINDS.index(m.landmark(lm).kind)
         prior = expert_logits(expert, m, lm, rels, x, y) if cfg.expert_prior else None
+        anchors, which = street_anchors(m, lm, cfg), anchor_of(m, lm, cfg, x, y)
         rot, mirror = dihedral
         if rot or mirror:
             m, tf = dihedral_map(m, rot, mirror)
             x, y = tf(x, y)
             rels = [dihedral_relation(r, rot, mirror) for r in rels]
-        grid = landmark_window(m, lm, cfg)
-        out.append(Image(lgn_input(m, lm, cfg, grid).astype(np.float16),
-                         to_window_px(grid, x, y).astype(np.float32),
-                         np.array([REL_INDEX[r] for r in rels], np.int64),
-                         points.pos[idx].astype(np.float32), points.n[idx].astype(np.float32), kind, prior))
+            if anchors is not None:
+                anchors = np.stack(tf(anchors[:, 0], anchors[:, 1]), 1)
+        rel_idx = np.array([REL_INDEX[r] for r in rels], np.int64)
+        pos, n = points.pos[idx].astype(np.float32), points.n[idx].astype(np.float32)
+        # one image per window: the landmark's, or (a street followed) each stretch's with its points
+        for a in ([None] if anchors is None else np.unique(which)):
+            sel = slice(None) if a is None else which == a
+            anchor = None if a is None else anchors[a]
+            grid = landmark_window(m, lm, cfg, anchor)
+            out.append(Image(lgn_input(m, lm, cfg, grid, anchor).astype(np.float16),
+                             to_window_px(grid, x[sel], y[sel]).astype(np.float32), rel_idx[sel], pos[sel], n[sel], kind,
+                             None if prior is None else prior[sel]))
     return out
 
 
@@ -187,6 +195,7 @@ class TrainConfig:
     threads: int | None = None
     crowd: str | None = None  # stage 3's judgements: a crowd CSV (default: the simulated training crowd)
     kinds: bool = False  # stages 1-2 also on the synthetic data about streets, intersections and places
+    follow_m: float = 0.0  # > 0: streets seen in windows along them (``LGNConfig.follow_m``)
     expert: dict | None = None  # expert_prior networks: the expert's parameters (``ExpertGrounder.to_dict``)
 
     def to_dict(self) -> dict:
@@ -248,7 +257,7 @@ def train(paths: DataPaths, tcfg: TrainConfig, lcfg: LGNConfig | None = None,
     ``{"event": "epoch", "stage", "epoch", "train_nll", "val_nll", "best", "lr"}``,
     ``{"event": "checkpoint", "stage", "epoch", "val_nll", "model", "history"}`` (a new best),
     ``{"event": "done", "model": LGN, "history": [...], "wall_s"}``."""
-    lcfg = lcfg or LGNConfig(arch=tcfg.arch, expert_prior=tcfg.expert is not None)
+    lcfg = lcfg or LGNConfig(arch=tcfg.arch, expert_prior=tcfg.expert is not None, follow_m=tcfg.follow_m)
     torch.manual_seed(tcfg.seed)
     np.random.seed(tcfg.seed)
     if tcfg.threads:
