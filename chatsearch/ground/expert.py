@@ -117,6 +117,11 @@ class ExpertGrounder:
                                   "`chatsearch train --arch expert`") from None
 
 
+def log_odds(p: np.ndarray) -> np.ndarray:
+    """float32 ``log(p / (1 - p))`` of the expert's (clipped) likelihoods."""
+    return (np.log(p) - np.log1p(-p)).astype(np.float32)
+
+
 def expert_logits(expert: "ExpertGrounder", m: Map, landmark: str, relations, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """float32 [n]: ``expert`` 's logit at each point for its relation (a name per point), the
     input of an ``expert_prior`` network (``LGN.mix``)."""
@@ -125,7 +130,7 @@ def expert_logits(expert: "ExpertGrounder", m: Map, landmark: str, relations, x:
     for r in np.unique(rels):
         i = np.flatnonzero(rels == r)
         p = expert.likelihood_at(str(r), landmark, m, x[i], y[i])
-        out[i] = np.log(p) - np.log1p(-p)
+        out[i] = log_odds(p)
     return out
 
 

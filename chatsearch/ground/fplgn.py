@@ -32,7 +32,7 @@ from torchvision.ops import roi_align  # noqa: E402
 from chatsearch.cache import MapLRU
 from chatsearch.errors import ChatsearchError, Interrupted, KindNotSupported
 from chatsearch.ground.base import WEIGHT_FILES, GrounderUnavailable, building_for, clip
-from chatsearch.ground.expert import expert_logits
+from chatsearch.ground.expert import expert_logits, log_odds
 from chatsearch.ground.lgn import LGN, LGNConfig, RoIPooler, build_lgn
 from chatsearch.ground.semantics import check_relation, relations_for
 from chatsearch.ground.dihedral import dihedral_points, dihedral_relation_index, dihedral_window
@@ -444,7 +444,7 @@ class LGNGrounder:
             prior = None
             if self._prior is not None:
                 p = self._prior.likelihood(Observation("target", obs.relation, b.id), m, grid).ravel()
-                prior = b.kind, (np.log(p) - np.log1p(-p)).astype(np.float32)
+                prior = b.kind, log_odds(p)
             return self._head(self._grid_pre(m, b.id, grid), obs.relation, prior).reshape(grid.shape).astype(np.float32)
 
         return self._lik_cache.get(m, (b.id, grid, obs.relation), make).astype(np.float64)
